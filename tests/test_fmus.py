@@ -1,0 +1,150 @@
+"""Built FMUs: fmpy's validation, loading through FMU2Slave, and equality with the
+plain Python blocks they wrap."""
+import math
+import random
+import zipfile
+from ctypes import byref
+
+import pytest
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.logging import addLoggerProxy
+from fmpy.validation import validate_fmu
+from fmpy import calloc, free
+
+import controllers
+import plant
+from fmus import SLAVES
+
+BLOCKS = {
+    "WmrPlant": plant.WmrPlant,
+    "EightTrajectory": controllers.EightTrajectory,
+    "StepDisturbance": controllers.StepDisturbance,
+    "Sbsmc": controllers.Sbsmc,
+    "Afsbsmc": controllers.Afsbsmc,
+}
+PARAMS = {
+    "WmrPlant": dict(x0=-1.2, y0=0.6, theta0=0.1, d=0.25),
+    "EightTrajectory": dict(amplitude=2.0, period=80.0, x_center=0.1),
+    "StepDisturbance": controllers.schedule_parameters(controllers.DISTURBANCE_PRESETS["three-pulses"]),
+    "Sbsmc": dict(L_d=1.0, Psi_d=0.75 * math.pi),
+    "Afsbsmc": dict(L_d=1.0, Psi_d=1.25 * math.pi, gamma=2.0),
+}
+
+
+class Loaded:
+    """One FMU instance through fmpy, with its log captured."""
+
+    def __init__(self, path, name="inst"):
+        self.md = read_model_description(str(path))
+        self.dir = extract(str(path))
+        self.messages = []
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda c, n, s, cat, msg: self.messages.append(msg.decode()))
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        addLoggerProxy(byref(cb))
+        self.cb = cb
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier,
+                             instanceName=name)
+        self.fmu.instantiate(callbacks=cb, loggingOn=True)
+
+
+def test_slaves_cover_every_block():
+    assert set(SLAVES) == set(BLOCKS)
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_fmu_passes_fmpy_validation(fmu_paths, name):
+    assert validate_fmu(str(fmu_paths[name])) == []
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_model_structure_declares_true_dependencies(fmu_paths, name):
+    md = read_model_description(str(fmu_paths[name]))
+    block = BLOCKS[name]
+    deps = {u.variable.name: sorted(v.name for v in u.dependencies) for u in md.outputs}
+    assert deps == {o.name: sorted(o.depends) for o in block.OUTPUTS}
+    assert {u.variable.name for u in md.initialUnknowns} == {o.name for o in block.OUTPUTS}
+    assert md.description and md.author and md.version
+    for v in md.modelVariables:
+        assert v.description.endswith("]") and v.unit
+
+
+def test_fmu_bundles_no_numpy_and_no_build_tool(fmu_paths):
+    with zipfile.ZipFile(fmu_paths["Afsbsmc"]) as z:
+        sources = [n for n in z.namelist() if n.endswith(".py")]
+        assert "resources/fmus/build.py" not in sources
+        for n in sources:
+            if n.startswith("resources/pythonfmu/"):
+                continue
+            text = z.read(n).decode()
+            assert "import numpy" not in text and "import fmpy" not in text, n
+
+
+def random_inputs(block, rng):
+    return [rng.uniform(-2, 2) for _ in block.INPUTS]
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_fmu_gives_the_numbers_of_the_plain_block(fmu_paths, name):
+    rng = random.Random(7)
+    cls = BLOCKS[name]
+    ref = cls(name="inst", **PARAMS[name])
+    ref.initialize(0.0)
+    inst = Loaded(fmu_paths[name])
+    fmu, vr = inst.fmu, inst.vr
+    fmu.setupExperiment(startTime=0.0)
+    for k, v in PARAMS[name].items():
+        fmu.setReal([vr[k]], [v])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    in_vr = [vr[i.name] for i in cls.INPUTS]
+    out_vr = [vr[o.name] for o in cls.OUTPUTS]
+    h = 0.005
+    for k in range(400):
+        u = random_inputs(cls, rng)
+        if in_vr:
+            fmu.setReal(in_vr, u)
+            ref.set_inputs(u)
+        # feed-through: outputs reflect the inputs with no doStep in between
+        got, want = fmu.getReal(out_vr), ref.outputs()
+        assert got == pytest.approx(list(want), abs=1e-12, rel=1e-12)
+        fmu.doStep(k * h, h)
+        ref.step(k * h, h)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+@pytest.mark.parametrize("name,param,value", [
+    ("Sbsmc", "g1", -0.5), ("Afsbsmc", "b_min", 0.0), ("EightTrajectory", "period", 0.0),
+    ("WmrPlant", "d", -1.0), ("StepDisturbance", "t_2", 1.0)])
+def test_bad_parameter_is_refused_at_initialization(fmu_paths, name, param, value):
+    inst = Loaded(fmu_paths[name], name="bad")
+    fmu, vr = inst.fmu, inst.vr
+    fmu.setupExperiment(startTime=0.0)
+    if name == "StepDisturbance":     # step 2 before step 1: malformed
+        fmu.setReal([vr["t_1"], vr["a_1"], vr["a_2"]], [5.0, 0.1, 0.1])
+    fmu.setReal([vr[param]], [value])
+    with pytest.raises(Exception, match="fmi2EnterInitializationMode failed"):
+        fmu.enterInitializationMode()
+    text = "\n".join(inst.messages)
+    assert f"{param} = {value!r}" in text and "bad:" in text
+    # pythonfmu reports fmi2Fatal: by FMI 2.0 no further call on this instance.
+
+
+def test_several_instances_of_one_fmu_in_one_process(fmu_paths):
+    # pythonfmu 0.7.0 crashed at the second instance without keep_module_alive.
+    instances = [Loaded(fmu_paths["WmrPlant"], name=f"p{k}") for k in range(6)]
+    for k, inst in enumerate(instances):
+        inst.fmu.setupExperiment(startTime=0.0)
+        inst.fmu.setReal([inst.vr["x0"]], [float(k)])
+        inst.fmu.enterInitializationMode()
+        inst.fmu.exitInitializationMode()
+    assert [i.fmu.getReal([i.vr["x"]])[0] for i in instances] == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    for inst in instances:
+        inst.fmu.terminate()
+        inst.fmu.fmi2FreeInstance(inst.fmu.component)

@@ -1,0 +1,138 @@
+"""SBSMC and AFSBSMC: the law's algebra, the Lyapunov property, the singularity guard."""
+import math
+
+import numpy as np
+import pytest
+
+from blocks import ParameterError
+from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS, Sbsmc
+from controllers.smc import sliding_terms
+from plant import WmrPlant
+
+H = 0.005
+LEADER = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
+
+
+def closed_loop(follower_cls, T, **follower_params):
+    """Reference -> leader (AFSBSMC) -> one follower, kinematic, MATH.md 6 semantics.
+
+    Returns per sample: V = |sigma|^2/2, sigma*, the follower's switching term and
+    ||B_s||_F^2, plus the guard count.
+    """
+    ref = EightTrajectory()
+    lead = WmrPlant(x0=0.0, y0=-0.2, theta0=0.3)
+    lc = Afsbsmc(L_d=0.0, d_l=0.0, **LEADER)
+    fol = WmrPlant(x0=-1.2, y0=0.6, theta0=0.0)
+    fc = follower_cls(L_d=1.0, Psi_d=0.75 * math.pi, **follower_params)
+    blocks = (ref, lead, lc, fol, fc)
+    for b in blocks:
+        b.initialize(0.0)
+    rows = []
+    for k in range(int(round(T / H)) + 1):
+        t = k * H
+        ql = lead.outputs()
+        lc.set_inputs(ref.outputs() + ql)
+        ol = lc.outputs()
+        fc.set_inputs(ql + ol[:2] + fol.outputs())
+        o = fc.outputs()
+        s1, s2 = o[11], o[12]
+        if isinstance(fc, Afsbsmc):
+            w = (fc.fuzzy_v.evaluate(s1)[0], fc.fuzzy_omega.evaluate(s2)[0])
+        else:
+            w = (fc.g1 * np.sign(s1), fc.g2 * np.sign(s2))
+        b = fc.Lambda2 * (o[6] + fc.d) + fc.Lambda3
+        normB2 = fc.Lambda1 ** 2 * (1 + o[7] ** 2) + b * b
+        rows.append((0.5 * (o[9] ** 2 + o[10] ** 2), s1, s2, w[0], w[1], normB2, o[13]))
+        lead.set_inputs((ol[0], ol[1], 0.0, 0.0, 0.0, 0.0))
+        fol.set_inputs((o[0], o[1], 0.0, 0.0, 0.0, 0.0))
+        for blk in blocks:
+            blk.step(t, H)
+    return np.array(rows)
+
+
+def test_law_makes_sigma_dot_equal_minus_B_times_switching():
+    # sigma_dot = A_s + B_s u must equal -B_s (S + K sigma*) for any state.
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        e1, e2, e3, a1, a2, a3 = rng.normal(size=6)
+        L1, L2, L3, d = 5.0, 5.0, 0.2, 0.25
+        sg1, sg2, s1, s2, n1, n2, guarded = sliding_terms(e1, e2, e3, a1, a2, a3, L1, L2, L3, d, 1e-3)
+        assert not guarded
+        w1, w2, k = 0.3, -0.2, 0.7
+        u = (n1 - w1 - k * s1, n2 - w2 - k * s2)
+        b = L2 * (e1 + d) + L3
+        B = np.array([[-L1, L1 * e2], [0.0, -b]])
+        A = np.array([L1 * a1, L2 * a2 + L3 * a3])
+        sigma_dot = A + B @ np.array(u)
+        assert sigma_dot == pytest.approx(-B @ np.array([w1 + k * s1, w2 + k * s2]), abs=1e-10)
+        assert np.array([s1, s2]) == pytest.approx(B.T @ np.array([sg1, sg2]), abs=1e-12)
+
+
+def test_afsbsmc_without_adaptation_never_lets_V_grow():
+    # gamma = 0: F is odd and has the sign of sigma*, so Vdot <= 0 exactly; the
+    # discrete loop may only show growth at the O(h^3) floor near V = 0.
+    r = closed_loop(Afsbsmc, 40.0, gamma=0.0)
+    V = r[:, 0]
+    dV = np.diff(V)
+    assert V[-1] < 1e-6 * V[0]
+    assert dV.max() < 1e-10
+    assert np.all(V[:-1][dV > 0] < 1e-6)
+
+
+def test_afsbsmc_V_grows_only_where_the_adapted_fuzzy_term_opposes_sigma_star():
+    # With adaptation, theta_ZE drifts, so near sigma* = 0 the fuzzy term can oppose
+    # sigma*: Vdot = -sigma*^T (F + K sigma*) is then positive. Elsewhere Vdot <= 0,
+    # and the sampled loop (u held while the leader turns) may add only the O(h^2)
+    # residual h^2/2 sigma^T sigma_ddot, bounded here by h^2 |sigma| (0.5 m/s^2 margin
+    # over the measured 0.06). A wrong sign or a one-step delay would be O(h |sigma|).
+    r = closed_loop(Afsbsmc, 40.0)
+    V, s1, s2, w1, w2 = r[:-1, 0], r[:-1, 1], r[:-1, 2], r[:-1, 3], r[:-1, 4]
+    dV = np.diff(r[:, 0])
+    residual = 0.5 * H ** 2 * np.sqrt(2 * V)
+    opposing = (s1 * (w1 + 0.01 * s1) < 0) | (s2 * (w2 + 0.01 * s2) < 0)
+    assert np.all(dV[~opposing] <= residual[~opposing])
+    assert np.any(dV > residual)                  # it does happen, as derived ...
+    assert np.all(opposing[dV > residual])        # ... and only where F opposes
+    assert r[-1, 0] < 1e-6 * r[0, 0]
+
+
+def test_sbsmc_V_grows_only_inside_its_chattering_band():
+    # Near the surface one step moves sigma by about h ||B_s|| g, so sign switching
+    # can raise V only while |sigma*| <= h g ||B_s||^2 (times 2 for margin).
+    r = closed_loop(Sbsmc, 160.0)
+    V, s = r[:, 0], np.maximum(abs(r[:-1, 1]), abs(r[:-1, 2]))
+    band = 2 * H * 0.01 * r[:, 5].max()
+    grows = np.diff(V) > 0
+    assert grows.sum() > 100                      # it chatters ...
+    assert np.all(s[grows] <= band)               # ... only inside the band
+    assert np.all(r[:, 6] == 0)                   # nominal: no guard
+
+
+@pytest.mark.parametrize("cls", [Sbsmc, Afsbsmc])
+def test_b_zero_gives_finite_outputs_and_a_counted_guard_hit(cls):
+    c = cls(L_d=1.0, Psi_d=math.pi, d=0.25, Lambda2=5.0, Lambda3=0.2)
+    c.initialize(0.0)
+    # Follower heading 0 at the origin; choose the leader so that e1 = -d - L3/L2
+    # (b = 0) and e2 = 0: the reference point is at x = e1.
+    e1 = -0.25 - 0.2 / 5.0
+    x_l = e1 + 1.0           # leader axle (d_l = 0.25, theta_l = 0) is L_d ahead of q_r
+    c.set_inputs([x_l + 0.25, 0.0, 0.0, 0.3, 0.1, 0.0, 0.0, 0.0])
+    out = c.outputs()
+    assert all(math.isfinite(v) for v in out)
+    assert out[6] == pytest.approx(e1, abs=1e-12)
+    assert out[-1] == 1.0
+    c.step(0.0, H)
+    c.set_inputs([x_l + 0.25, 0.0, 0.0, 0.3, 0.1, 0.0, 0.0, 0.0])
+    assert c.outputs()[-1] == 2.0        # counted per sample
+    c.set_inputs([5.0, 0.0, 0.0, 0.3, 0.1, 0.0, 0.0, 0.0])
+    assert c.outputs()[-1] == 1.0        # this sample is clean: only the past one counts
+
+
+@pytest.mark.parametrize("cls,name,value", [
+    (Sbsmc, "g1", -0.01), (Sbsmc, "k2", -1.0), (Afsbsmc, "gamma", -1.0),
+    (Sbsmc, "b_min", 0.0), (Afsbsmc, "b_min", -1e-3), (Sbsmc, "Lambda1", 0.0),
+    (Afsbsmc, "L_d", -1.0), (Sbsmc, "Psi_d", math.nan)])
+def test_bad_gains_are_refused_at_initialization(cls, name, value):
+    c = cls(name="k_ctrl", **{name: value})
+    with pytest.raises(ParameterError, match=rf"k_ctrl: parameter {name} = {value!r}"):
+        c.initialize(0.0)
