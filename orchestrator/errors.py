@@ -1,0 +1,32 @@
+"""The orchestrator's errors: one small hierarchy on the builtins.
+
+Every message names what and where (file, instance, variable, time) and says what to
+do. The CLI prints the message alone, without a traceback, and exits non-zero.
+"""
+from __future__ import annotations
+
+__all__ = ["OrchestratorError", "NetworkError", "SimulationError", "OutputExistsError"]
+
+
+class OrchestratorError(Exception):
+    """Base of every error the orchestrator raises on purpose."""
+
+    exit_code = 2
+
+
+class NetworkError(OrchestratorError, ValueError):
+    """The network (TOML, SSP or in memory) is malformed or inconsistent."""
+
+
+class OutputExistsError(OrchestratorError, FileExistsError):
+    """The output folder holds results already."""
+
+
+class SimulationError(OrchestratorError, RuntimeError):
+    """A run failed; ``result`` holds what was computed up to the failure."""
+
+    exit_code = 1
+
+    def __init__(self, message: str, result=None) -> None:
+        super().__init__(message)
+        self.result = result

@@ -1,0 +1,412 @@
+"""The master algorithm: zero-delay feed-through stepping of a network (MATH.md 6).
+
+At each ``t_k = t_0 + k h``:
+
+1. outputs of units with no feed-through (plants, reference, disturbance) are read;
+2. feed-through units (controllers) are visited in dependency order: their
+   feed-through inputs are set from the current outputs and their outputs read, so a
+   controller sees its leader's command of the same ``t_k`` (no one-step delay);
+3. the row ``k`` is recorded;
+4. the remaining inputs (the plants' commands) are set and every unit steps to
+   ``t_k+1``.
+
+Jacobi masters (libcosim, fmpy's ``simulate_ssp``) step every unit first and transfer
+values afterwards, which delays every feed-through hop by one step; this one does not.
+A cycle of feed-through dependencies is an algebraic loop: it is refused, naming the
+cycle, unless ``algebraic_loops="iterate"`` asks for fixed-point iteration.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .errors import NetworkError, OrchestratorError, SimulationError
+from .network import Network, split_ref
+from .units import FmuCache, FmuUnit, InProcessUnit, Interface, interface_of, resolve_fmu
+
+__all__ = ["Plan", "plan", "simulate", "RunResult"]
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Plan:
+    """Everything resolved once, before the loop."""
+
+    names: List[str]                              # instances, declaration order
+    interfaces: Dict[str, Interface]
+    outputs: Dict[str, List[str]]                 # instance -> outputs read (in y order)
+    offset: Dict[str, int]                        # instance -> first column in y
+    ft_inputs: Dict[str, List[Tuple[str, int]]]   # instance -> [(input, y column)]
+    late_inputs: Dict[str, List[Tuple[str, int]]]
+    static_units: List[str]                       # no feed-through outputs
+    ft_order: List[List[str]]                     # feed-through units; >1 = a loop
+    unconnected: List[str]
+    columns: List[str]
+
+    def describe(self) -> str:
+        order = " -> ".join("{" + ", ".join(g) + "}" if len(g) > 1 else g[0]
+                            for g in self.ft_order)
+        return order or "(no feed-through blocks)"
+
+
+def _interfaces(net: Network, fmu_dir, cache, backend) -> Dict[str, Interface]:
+    return {name: interface_of(b.fmu, fmu_dir, cache, f"block {name!r}", backend)
+            for name, b in net.blocks.items()}
+
+
+def plan(net: Network, interfaces: Dict[str, Interface],
+         algebraic_loops: str = "refuse") -> Plan:
+    """Resolve every name, check causality, and order the feed-through units."""
+    net.check_structure()
+    for name, b in net.blocks.items():
+        itf = interfaces[name]
+        for p in b.parameters:
+            if p not in itf.parameters:
+                raise NetworkError(
+                    f"block {name!r} ({b.fmu}): unknown parameter {p!r}; its parameters "
+                    f"are {', '.join(itf.parameters) or 'none'}")
+    sources: Dict[str, Tuple[str, str]] = {}
+    for n, c in enumerate(net.connections, 1):
+        where = f"connection {n} ({c.src} -> {c.dst})"
+        si, sv = split_ref(c.src, where)
+        di, dv = split_ref(c.dst, where)
+        s_itf, d_itf = interfaces[si], interfaces[di]
+        if sv not in s_itf.outputs:
+            what = "an input" if sv in s_itf.inputs else (
+                "a parameter" if sv in s_itf.parameters else "not a variable")
+            raise NetworkError(f"{where}: {c.src} is {what} of {net.blocks[si].fmu}; a wire "
+                               f"starts at an output (outputs: {', '.join(s_itf.outputs)})")
+        if dv not in d_itf.inputs:
+            what = "an output" if dv in d_itf.outputs else (
+                "a parameter" if dv in d_itf.parameters else "not a variable")
+            raise NetworkError(f"{where}: {c.dst} is {what} of {net.blocks[di].fmu}; a wire "
+                               f"ends at an input (inputs: {', '.join(d_itf.inputs) or 'none'})")
+        sources[c.dst] = (si, sv)
+
+    names = list(net.blocks)
+    outputs = {n: list(interfaces[n].outputs) for n in names}
+    offset, col = {}, 0
+    columns = []
+    for n in names:
+        offset[n] = col
+        col += len(outputs[n])
+        columns += [f"{n}.{o}" for o in outputs[n]]
+    index = {c: k for k, c in enumerate(columns)}
+
+    ft_inputs: Dict[str, List[Tuple[str, int]]] = {}
+    late_inputs: Dict[str, List[Tuple[str, int]]] = {}
+    unconnected = []
+    for n in names:
+        itf = interfaces[n]
+        ft = itf.ft_inputs()
+        ft_inputs[n], late_inputs[n] = [], []
+        for i in itf.inputs:
+            src = sources.get(f"{n}.{i}")
+            if src is None:
+                unconnected.append(f"{n}.{i}")
+                continue
+            entry = (i, index[f"{src[0]}.{src[1]}"])
+            (ft_inputs if i in ft else late_inputs)[n].append(entry)
+
+    static_units = [n for n in names if not interfaces[n].ft_outputs()]
+    ft_units = [n for n in names if n not in static_units]
+    # Edges among feed-through units: a wire into a feed-through input.
+    edges: Dict[str, List[str]] = {n: [] for n in ft_units}
+    wire_of: Dict[Tuple[str, str], str] = {}
+    for c in net.connections:
+        si, _ = split_ref(c.src, "")
+        di, dv = split_ref(c.dst, "")
+        if si in edges and di in edges and dv in interfaces[di].ft_inputs():
+            if di not in edges[si]:
+                edges[si].append(di)
+            wire_of.setdefault((si, di), f"{c.src} -> {c.dst}")
+    groups = _scc_order(ft_units, edges)
+    for g in groups:
+        if len(g) > 1 or g[0] in edges[g[0]]:
+            cycle = _cycle_text(g, edges, wire_of)
+            if algebraic_loops != "iterate":
+                raise NetworkError(
+                    f"algebraic loop: {cycle}. Every block on it feeds its inputs through "
+                    "to its outputs at the same time point; break the loop or pass "
+                    "--algebraic-loops iterate for fixed-point iteration")
+            log.warning("algebraic loop %s: solved by fixed-point iteration", cycle)
+    return Plan(names, interfaces, outputs, offset, ft_inputs, late_inputs, static_units,
+                groups, unconnected, columns)
+
+
+def _scc_order(nodes: List[str], edges: Dict[str, List[str]]) -> List[List[str]]:
+    """Strongly connected components in topological order (Tarjan), ties kept in
+    declaration order so the schedule is deterministic."""
+    index, low, on, stack, out = {}, {}, set(), [], []
+    counter = [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in edges[v]:
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            out.append(sorted(comp, key=nodes.index))
+
+    for v in nodes:
+        if v not in index:
+            visit(v)
+    # Kahn on the condensation, the earliest-declared ready component first.
+    comp_of = {v: i for i, comp in enumerate(out) for v in comp}
+    succ = {i: set() for i in range(len(out))}
+    indeg = {i: 0 for i in range(len(out))}
+    for v in nodes:
+        for w in edges[v]:
+            a, b = comp_of[v], comp_of[w]
+            if a != b and b not in succ[a]:
+                succ[a].add(b)
+                indeg[b] += 1
+    first = {i: min(nodes.index(v) for v in comp) for i, comp in enumerate(out)}
+    ready = sorted((i for i in indeg if indeg[i] == 0), key=first.get)
+    order = []
+    while ready:
+        i = ready.pop(0)
+        order.append(out[i])
+        for j in succ[i]:
+            indeg[j] -= 1
+            if indeg[j] == 0:
+                ready.append(j)
+        ready.sort(key=first.get)
+    return order
+
+
+def _cycle_text(group, edges, wire_of) -> str:
+    start = group[0]
+    path, seen = [start], {start}
+    node = start
+    while True:
+        nxt = next(w for w in edges[node] if w in group)
+        if nxt in seen:
+            path.append(nxt)
+            break
+        path.append(nxt)
+        seen.add(nxt)
+        node = nxt
+    i = path.index(path[-1])
+    path = path[i:]
+    return ", ".join(wire_of[(a, b)] for a, b in zip(path, path[1:]))
+
+
+@dataclass
+class RunResult:
+    """Rows ``k = 0..N`` (fewer after a failure), columns ``time`` + ``inst.var``."""
+
+    rows: np.ndarray            # 2-D float array, column 0 = time
+    columns: List[str]          # without "time"
+    status: str = "ok"
+    reason: str = ""
+    steps: int = 0
+    wall_s: float = 0.0
+    backend: str = "fmu"
+    plan: Optional[Plan] = None
+    warnings: List[str] = field(default_factory=list)
+
+    def column(self, name: str) -> np.ndarray:
+        if name == "time":
+            return self.rows[:, 0]
+        return self.rows[:, 1 + self.columns.index(name)]
+
+    def structured(self) -> np.ndarray:
+        dtype = [("time", np.float64)] + [(c, np.float64) for c in self.columns]
+        out = np.empty(len(self.rows), dtype=dtype)
+        for k, name in enumerate(dtype):
+            out[name[0]] = self.rows[:, k]
+        return out
+
+
+def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
+             algebraic_loops: str = "refuse", progress: Optional[Callable] = None,
+             step_timeout: Optional[float] = None) -> RunResult:
+    """Run ``net``; raise ``SimulationError`` (with ``.result``) on a failure mid-run."""
+    if backend not in ("fmu", "inprocess"):
+        raise NetworkError(f"unknown backend {backend!r}: use fmu or inprocess")
+    n_steps = net.experiment.steps()
+    cache = FmuCache()
+    units: Dict[str, object] = {}
+    try:
+        interfaces = _interfaces(net, fmu_dir, cache, backend)
+        p = plan(net, interfaces, algebraic_loops)
+        for u in p.unconnected:
+            log.debug("input %s is not connected: it keeps its start value", u)
+        for name, b in net.blocks.items():
+            if backend == "fmu":
+                units[name] = FmuUnit(name, resolve_fmu(b.fmu, fmu_dir, f"block {name!r}"), cache)
+            else:
+                units[name] = InProcessUnit(name, b.fmu)
+        return _run(net, p, units, n_steps, backend, progress, step_timeout)
+    finally:
+        problems = []
+        for name, unit in units.items():
+            try:
+                unit.close()
+            except Exception as exc:  # noqa: BLE001 - keep freeing the others
+                problems.append(f"{name}: {exc}")
+        cache.close()
+        for pr in problems:
+            log.warning("while freeing instances: %s", pr)
+
+
+def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout) -> RunResult:
+    exp = net.experiment
+    t0, h = exp.start, exp.step
+    ncol = len(p.columns)
+    y = np.zeros(ncol)
+    rows = np.empty((n_steps + 1, ncol + 1))
+    result = RunResult(rows[:0], p.columns, steps=0, backend=backend, plan=p)
+    ft_buf, late_buf = {}, {}
+    for n in p.names:
+        unit = units[n]
+        ft_buf[n] = (np.zeros(len(p.ft_inputs[n])), np.array([c for _, c in p.ft_inputs[n]], dtype=np.intp))
+        late_buf[n] = (np.zeros(len(p.late_inputs[n])), np.array([c for _, c in p.late_inputs[n]], dtype=np.intp))
+    started = time.perf_counter()
+    k = -1
+    t = t0
+    try:
+        for n in p.names:
+            units[n].instantiate(t0, exp.stop)
+        for n in p.names:
+            units[n].set_parameters(net.blocks[n].parameters)
+        for n in p.names:
+            units[n].enter_initialization()
+        # Bind hot-path buffers. A unit with both kinds of inputs gets one binding per
+        # kind; the common case (controllers: all feed-through, plants: none) has one.
+        setters = {}
+        for n in p.names:
+            unit = units[n]
+            ft_names = [i for i, _ in p.ft_inputs[n]]
+            late_names = [i for i, _ in p.late_inputs[n]]
+            o0 = p.offset[n]
+            yview = y[o0:o0 + len(p.outputs[n])]
+            if ft_names and late_names:
+                raise NetworkError(
+                    f"instance {n!r}: has inputs that feed through and inputs that do not; "
+                    "this master sets each unit's inputs in one call, so such a unit is "
+                    "not supported yet")
+            names = ft_names or late_names
+            buf = ft_buf[n] if ft_names else late_buf[n]
+            unit.bind(names, p.outputs[n], buf[0], yview)
+            setters[n] = (bool(names), buf[0], buf[1])
+        # Initialization mode: propagate once so the initial outputs are consistent.
+        _propagate(p, units, setters, y, t0)
+        for n in p.names:
+            units[n].exit_initialization()
+        static = [units[n] for n in p.static_units]
+        ft_groups = [[(units[n],) + setters[n] for n in g] for g in p.ft_order]
+        late = [(units[n],) + setters[n] for n in p.static_units if setters[n][0]]
+        all_units = [units[n] for n in p.names]
+        loops = any(len(g) > 1 for g in p.ft_order)
+        report_every = max(1, n_steps // 200)
+        for k in range(n_steps + 1):
+            t = t0 + k * h
+            for u in static:
+                u.get_outputs(t)
+            if loops:
+                _propagate(p, units, setters, y, t, static_done=True)
+            else:
+                for group in ft_groups:
+                    for unit, has_inputs, buf, idx in group:
+                        if has_inputs:
+                            np.take(y, idx, out=buf)
+                            unit.set_inputs(t)
+                        unit.get_outputs(t)
+            row = rows[k]
+            row[0] = t
+            row[1:] = y
+            if not np.isfinite(y).all():
+                bad = int(np.flatnonzero(~np.isfinite(y))[0])
+                result.rows = rows[:k + 1]
+                raise SimulationError(f"{p.columns[bad]} is {y[bad]!r} at t = {t!r} s "
+                                      "(step k = %d): the run was stopped there" % k, result)
+            if k == n_steps:
+                break
+            for unit, _, buf, idx in late:
+                np.take(y, idx, out=buf)
+                unit.set_inputs(t)
+            if step_timeout is None:
+                for u in all_units:
+                    u.do_step(t, h)
+            else:
+                for u in all_units:
+                    t_call = time.perf_counter()
+                    u.do_step(t, h)
+                    if time.perf_counter() - t_call > step_timeout:
+                        raise SimulationError(
+                            f"instance {u.name!r}: fmi2DoStep at t = {t!r} s took longer "
+                            f"than the per-step limit of {step_timeout} s")
+            if progress is not None and k % report_every == 0:
+                progress(k, n_steps)
+        result.rows = rows[:n_steps + 1]
+        result.steps = n_steps
+    except SimulationError as exc:
+        result.status, result.reason = "failed", str(exc)
+        if result.rows.shape[0] == 0 and k >= 0:
+            result.rows = rows[:k]
+        result.steps = max(k, 0)
+        result.wall_s = time.perf_counter() - started
+        exc.result = result
+        raise
+    except KeyboardInterrupt:
+        result.rows = rows[:max(k, 0)]
+        result.status, result.reason = "failed", f"interrupted by the user at t = {t!r} s"
+        result.steps = max(k, 0)
+        result.wall_s = time.perf_counter() - started
+        raise SimulationError(result.reason, result) from None
+    except OrchestratorError:
+        raise
+    except Exception as exc:   # noqa: BLE001 - a block's own failure, made readable
+        result.rows = rows[:max(k, 0)]
+        result.status = "failed"
+        result.reason = f"at t = {t!r} s: {type(exc).__name__}: {exc}"
+        result.steps = max(k, 0)
+        result.wall_s = time.perf_counter() - started
+        raise SimulationError(result.reason, result) from None
+    result.wall_s = time.perf_counter() - started
+    if progress is not None:
+        progress(n_steps, n_steps)
+    return result
+
+
+def _propagate(p: Plan, units, setters, y, t, static_done=False, tol=1e-12, max_iter=100):
+    """Outputs at ``t`` for every unit, iterating algebraic loops to a fixed point."""
+    if not static_done:
+        for n in p.static_units:
+            units[n].get_outputs(t)
+    for group in p.ft_order:
+        for it in range(max_iter if len(group) > 1 else 1):
+            before = y.copy() if len(group) > 1 else None
+            for n in group:
+                has_inputs, buf, idx = setters[n]
+                if has_inputs:
+                    np.take(y, idx, out=buf)
+                    units[n].set_inputs(t)
+                units[n].get_outputs(t)
+            if before is None or np.max(np.abs(y - before)) <= tol:
+                break
+        else:
+            raise SimulationError(f"algebraic loop {', '.join(group)}: fixed-point iteration "
+                                  f"did not converge in {max_iter} sweeps at t = {t!r} s")

@@ -1,0 +1,62 @@
+"""Metrics of MATH.md section 8, computed from the recorded columns alone, so that
+``summary.json`` can be recomputed from the CSV.
+
+- RMS of ``e_L`` and ``e_Psi`` per follower over all N+1 rows (Tables 2 and 3);
+- leader tracking error ``|p_ref - q_i|``: RMS and final;
+- chattering of ``v`` and ``omega`` per robot over ``[t_settle, t_end]``: total
+  variation per second, sign changes of the increments, and the share of the
+  command's power above 5 Hz.
+"""
+from __future__ import annotations
+
+from typing import Callable, Dict
+
+import numpy as np
+
+__all__ = ["rms", "chattering", "formation_metrics", "HF_CUTOFF_HZ", "T_SETTLE"]
+
+HF_CUTOFF_HZ = 5.0
+T_SETTLE = 20.0
+
+
+def rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
+
+
+def chattering(t: np.ndarray, u: np.ndarray, t_settle: float = T_SETTLE) -> Dict[str, float]:
+    mask = t >= t_settle - 1e-9
+    tw, uw = t[mask], u[mask]
+    if len(uw) < 3:
+        return {"tv_per_s": float("nan"), "sign_changes": 0, "hf_power_ratio": float("nan")}
+    du = np.diff(uw)
+    span = tw[-1] - tw[0]
+    s = np.sign(du)
+    s = s[s != 0]
+    changes = int(np.count_nonzero(s[1:] != s[:-1]))
+    x = uw - uw.mean()
+    power = np.abs(np.fft.rfft(x)) ** 2
+    freq = np.fft.rfftfreq(len(x), d=(tw[1] - tw[0]))
+    total = power[1:].sum()
+    hf = power[freq > HF_CUTOFF_HZ].sum()
+    return {"tv_per_s": float(np.abs(du).sum() / span) if span > 0 else float("nan"),
+            "sign_changes": changes,
+            "hf_power_ratio": float(hf / total) if total > 0 else 0.0}
+
+
+def formation_metrics(column: Callable[[str], np.ndarray], formation,
+                      t_settle: float = T_SETTLE) -> dict:
+    """``column(name)`` returns a recorded column (``"time"``, ``"j_ctrl.e_L"`` ...)."""
+    t = column("time")
+    out = {"rms": {}, "chattering": {}, "guard_hits": {}}
+    for f in formation.followers:
+        out["rms"][f] = {"L": rms(column(f"{f}_ctrl.e_L")), "Psi": rms(column(f"{f}_ctrl.e_Psi"))}
+    lead, ref = formation.leader, formation.reference
+    err = np.hypot(column(f"{ref}.x") - column(f"{lead}.x"), column(f"{ref}.y") - column(f"{lead}.y"))
+    out["leader_rms"] = rms(err)
+    out["leader_final"] = float(err[-1]) if len(err) else float("nan")
+    for r in [lead, *formation.followers]:
+        out["chattering"][r] = {ch: chattering(t, column(f"{r}_ctrl.{ch}"), t_settle)
+                                for ch in ("v", "omega")}
+        g = column(f"{r}_ctrl.guard_hits")
+        out["guard_hits"][r] = int(g[-1]) if len(g) else 0
+    return out

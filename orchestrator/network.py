@@ -1,0 +1,232 @@
+"""Networks as data: blocks, wires and the experiment, read from and written to TOML.
+
+A network is what a user draws in Simulink: instances of blocks with parameter values,
+connections ``from = "i_ctrl.v"`` -> ``to = "i.v"``, and the experiment. Example::
+
+    [experiment]
+    start = 0.0
+    stop = 160.0
+    step = 0.005
+
+    [blocks.i]
+    fmu = "WmrPlant"                 # a built-in FMU name, or a path to an .fmu
+    parameters = { x0 = 0.0, y0 = -0.2, theta0 = 0.3 }
+
+    [[connections]]
+    from = "i_ctrl.v"
+    to = "i.v"
+
+An optional ``[formation]`` table (``reference``, ``leader``, ``followers = {j = "i"}``)
+tells the metrics which instances are robots.
+"""
+from __future__ import annotations
+
+import math
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Dict, List, Optional, Tuple
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+import tomli_w
+
+from .errors import NetworkError
+
+__all__ = ["BlockSpec", "Connection", "Experiment", "Formation", "Network", "load_toml",
+           "save_toml", "split_ref"]
+
+_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+def split_ref(ref: str, where: str) -> Tuple[str, str]:
+    """``"i_ctrl.v"`` -> ``("i_ctrl", "v")``; refuse anything else with a message."""
+    if not isinstance(ref, str) or ref.count(".") < 1:
+        raise NetworkError(f"{where}: {ref!r} is not of the form INSTANCE.VARIABLE "
+                           "(for example \"i_ctrl.v\")")
+    inst, var = ref.split(".", 1)
+    if not _NAME.match(inst) or not var:
+        raise NetworkError(f"{where}: {ref!r} is not of the form INSTANCE.VARIABLE")
+    return inst, var
+
+
+@dataclass
+class BlockSpec:
+    name: str
+    fmu: str
+    parameters: Dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    src: str        # "instance.variable" of an output
+    dst: str        # "instance.variable" of an input
+
+
+@dataclass
+class Experiment:
+    start: float = 0.0
+    stop: float = 160.0
+    step: float = 0.005
+
+    def steps(self) -> int:
+        """``N = round((stop - start) / step)``, refusing a step that does not divide."""
+        for key in ("start", "stop", "step"):
+            value = getattr(self, key)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise NetworkError(f"experiment: {key} = {value!r} must be a finite number")
+        if self.step <= 0:
+            raise NetworkError(f"experiment: step = {self.step!r} s must be > 0")
+        if self.stop <= self.start:
+            raise NetworkError(f"experiment: stop = {self.stop!r} s must be after "
+                               f"start = {self.start!r} s")
+        span = self.stop - self.start
+        n = int(round(span / self.step))
+        if n < 1 or abs(n * self.step - span) > 1e-9 * max(1.0, abs(span)):
+            raise NetworkError(
+                f"experiment: step = {self.step!r} s does not divide the interval "
+                f"[{self.start!r}, {self.stop!r}] s; choose a step such that "
+                "(stop - start) / step is a whole number")
+        return n
+
+
+@dataclass
+class Formation:
+    reference: str = "reference"
+    leader: str = "i"
+    followers: Dict[str, str] = field(default_factory=dict)   # follower -> its leader
+
+
+@dataclass
+class Network:
+    blocks: Dict[str, BlockSpec] = field(default_factory=dict)
+    connections: List[Connection] = field(default_factory=list)
+    experiment: Experiment = field(default_factory=Experiment)
+    formation: Optional[Formation] = None
+    name: str = "network"
+
+    def add(self, name: str, fmu: str, **parameters: float) -> BlockSpec:
+        if not _NAME.match(name):
+            raise NetworkError(f"block name {name!r}: use letters, digits and _ only")
+        if name in self.blocks:
+            raise NetworkError(f"duplicate block name {name!r}; every instance needs "
+                               "its own name")
+        self.blocks[name] = BlockSpec(name, fmu, dict(parameters))
+        return self.blocks[name]
+
+    def connect(self, src: str, dst: str) -> None:
+        self.connections.append(Connection(src, dst))
+
+    def check_structure(self) -> None:
+        """Checks that need no FMU: names, references to instances, two sources on
+        one input, the experiment. Variables are checked against the FMUs by the
+        master (``orchestrator.master.plan``)."""
+        self.experiment.steps()
+        seen: Dict[str, str] = {}
+        for n, c in enumerate(self.connections, 1):
+            where = f"connection {n} ({c.src} -> {c.dst})"
+            for ref in (c.src, c.dst):
+                inst, _ = split_ref(ref, where)
+                if inst not in self.blocks:
+                    raise NetworkError(f"{where}: unknown instance {inst!r}; the instances "
+                                       f"are {', '.join(self.blocks)}")
+            if c.dst in seen:
+                raise NetworkError(f"{where}: input {c.dst} has two sources, {seen[c.dst]} "
+                                   f"and {c.src}; an input takes exactly one wire")
+            seen[c.dst] = c.src
+
+    def copy(self) -> "Network":
+        return Network(
+            {k: BlockSpec(b.name, b.fmu, dict(b.parameters)) for k, b in self.blocks.items()},
+            list(self.connections), Experiment(**vars(self.experiment)),
+            None if self.formation is None else Formation(
+                self.formation.reference, self.formation.leader,
+                dict(self.formation.followers)), self.name)
+
+    # -- TOML ------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        d = {"name": self.name, "experiment": vars(self.experiment).copy(),
+             "blocks": {k: {"fmu": b.fmu, "parameters": dict(b.parameters)}
+                        for k, b in self.blocks.items()},
+             "connections": [{"from": c.src, "to": c.dst} for c in self.connections]}
+        if self.formation is not None:
+            d["formation"] = {"reference": self.formation.reference,
+                              "leader": self.formation.leader,
+                              "followers": dict(self.formation.followers)}
+        return d
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "network") -> "Network":
+        if not isinstance(data, dict):
+            raise NetworkError(f"{where}: expected a table at the top level")
+        known = {"name", "experiment", "blocks", "connections", "formation"}
+        extra = set(data) - known
+        if extra:
+            raise NetworkError(f"{where}: unknown key {sorted(extra)[0]!r}; the keys are "
+                               f"{', '.join(sorted(known))}")
+        net = cls(name=str(data.get("name", "network")))
+        exp = data.get("experiment", {})
+        if not isinstance(exp, dict) or set(exp) - {"start", "stop", "step"}:
+            raise NetworkError(f"{where}: [experiment] takes start, stop and step only")
+        for key, value in exp.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise NetworkError(f"{where}: experiment.{key} = {value!r} is not a number")
+            setattr(net.experiment, key, float(value))
+        blocks = data.get("blocks", {})
+        if not isinstance(blocks, dict) or not blocks:
+            raise NetworkError(f"{where}: [blocks] must hold at least one block")
+        for name, spec in blocks.items():
+            if not isinstance(spec, dict) or "fmu" not in spec or not isinstance(spec["fmu"], str):
+                raise NetworkError(f"{where}: block {name!r} needs fmu = \"NAME_OR_PATH\"")
+            if set(spec) - {"fmu", "parameters"}:
+                raise NetworkError(f"{where}: block {name!r} takes fmu and parameters only")
+            params = spec.get("parameters", {})
+            if not isinstance(params, dict):
+                raise NetworkError(f"{where}: blocks.{name}.parameters must be a table")
+            for k, v in params.items():
+                if isinstance(v, bool) or not isinstance(v, (int, float)):
+                    raise NetworkError(f"{where}: {name}.{k} = {v!r} is not a number")
+            net.add(name, spec["fmu"], **{k: float(v) for k, v in params.items()})
+        conns = data.get("connections", [])
+        if not isinstance(conns, list):
+            raise NetworkError(f"{where}: connections must be an array of tables")
+        for n, c in enumerate(conns, 1):
+            if not isinstance(c, dict) or set(c) != {"from", "to"}:
+                raise NetworkError(f"{where}: connection {n} needs exactly from and to")
+            net.connect(c["from"], c["to"])
+        form = data.get("formation")
+        if form is not None:
+            if not isinstance(form, dict) or set(form) - {"reference", "leader", "followers"}:
+                raise NetworkError(f"{where}: [formation] takes reference, leader, followers")
+            followers = form.get("followers", {})
+            if not isinstance(followers, dict) or not all(
+                    isinstance(v, str) for v in followers.values()):
+                raise NetworkError(f"{where}: formation.followers maps follower to leader names")
+            net.formation = Formation(str(form.get("reference", "reference")),
+                                      str(form.get("leader", "i")), dict(followers))
+        net.check_structure()
+        return net
+
+
+def load_toml(path: Path) -> Network:
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise NetworkError(f"{path}: cannot read the network file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise NetworkError(f"{path}: not a UTF-8 text file") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise NetworkError(f"{path}: malformed TOML: {exc}") from None
+    net = Network.from_dict(data, where=str(path))
+    net.source = path
+    return net
+
+
+def save_toml(net: Network, path: Path) -> None:
+    Path(path).write_text(tomli_w.dumps(net.to_dict()), encoding="utf-8")
