@@ -53,15 +53,12 @@ def load_network(arg: str, controller: Optional[str] = None):
     if arg in PRESETS:
         return preset(arg, controller or "afsbsmc")
     path = Path(arg)
-    if path.suffix.lower() == ".ssp":
-        from .ssp import import_ssp
-        net = import_ssp(path)
-    elif path.suffix.lower() == ".toml":
+    if path.suffix.lower() == ".toml":
         from .network import load_toml
         net = load_toml(path)
     else:
-        raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}) nor a .toml or "
-                           ".ssp network file")
+        raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}) nor a .toml "
+                           "network file")
     if controller:
         from .formation import CONTROLLERS, swap
         if net.formation is None:
@@ -214,14 +211,6 @@ def cmd_validate(args) -> int:
     return 0
 
 
-def cmd_export_ssp(args) -> int:
-    from .ssp import export_ssp
-    net = _apply_options(load_network(args.network, args.controller), args)
-    path = export_ssp(net, Path(args.output), fmu_dir=args.fmu_dir)
-    print(path)
-    return 0
-
-
 def cmd_paper(args) -> int:
     from .paper import run_paper
     run_paper(Path(args.out), stop=args.stop, step=args.step, force=args.force,
@@ -257,9 +246,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--fmu-dir", type=Path, default=None,
                        help="folder of built FMUs (default: build them into fmus/build)")
 
-    r = sub.add_parser("run", help="run a network (a preset, a .toml or an .ssp)")
+    r = sub.add_parser("run", help="run a network (a preset or a .toml)")
     r.add_argument("network", metavar="NETWORK_OR_PRESET",
-                   help="kinematic, disturbed, disturbed-as-printed, or a .toml/.ssp file")
+                   help="kinematic, disturbed, disturbed-as-printed, or a .toml file")
     common(r)
     r.add_argument("--backend", choices=["fmu", "inprocess"], default="fmu")
     r.add_argument("--out", help="output folder (default results/NETWORK)")
@@ -269,12 +258,6 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--step-timeout", type=float, default=None,
                    help="per-step wall-clock limit of one FMU [s] (default: none)")
     r.set_defaults(func=cmd_run)
-
-    e = sub.add_parser("export-ssp", help="write a network as an SSP 1.0 archive")
-    e.add_argument("network", metavar="NETWORK_OR_PRESET")
-    e.add_argument("output", metavar="OUT.ssp")
-    common(e)
-    e.set_defaults(func=cmd_export_ssp)
 
     i = sub.add_parser("info", help="variables of an FMU, or wires and order of a network")
     i.add_argument("target", metavar="FMU_OR_NETWORK")
