@@ -340,7 +340,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout) -> RunRe
             if not np.isfinite(y).all():
                 bad = int(np.flatnonzero(~np.isfinite(y))[0])
                 result.rows = rows[:k + 1]
-                raise SimulationError(f"{p.columns[bad]} is {y[bad]!r} at t = {t!r} s "
+                raise SimulationError(f"{p.columns[bad]} is {float(y[bad])!r} at t = {t!r} s "
                                       "(step k = %d): the run was stopped there" % k, result)
             if k == n_steps:
                 break

@@ -20,13 +20,16 @@ T_SETTLE = 20.0
 
 
 def rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
+    with np.errstate(over="ignore", invalid="ignore"):   # a diverged run gives inf
+        return float(np.sqrt(np.mean(np.square(x)))) if len(x) else float("nan")
 
 
 def chattering(t: np.ndarray, u: np.ndarray, t_settle: float = T_SETTLE) -> Dict[str, float]:
     mask = t >= t_settle - 1e-9
     tw, uw = t[mask], u[mask]
     if len(uw) < 3:
+        return {"tv_per_s": float("nan"), "sign_changes": 0, "hf_power_ratio": float("nan")}
+    if not np.isfinite(uw).all():
         return {"tv_per_s": float("nan"), "sign_changes": 0, "hf_power_ratio": float("nan")}
     du = np.diff(uw)
     span = tw[-1] - tw[0]

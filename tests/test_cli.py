@@ -1,0 +1,147 @@
+"""Bad input through the CLI: one clear message naming what and where, a non-zero exit
+code, no traceback, nothing leaked, rows computed before a failure kept."""
+import glob
+import json
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli import main, parse_set, parse_swap
+from orchestrator.errors import NetworkError
+from orchestrator.formation import preset
+from orchestrator.network import save_toml
+
+TMP = tempfile.gettempdir()
+
+
+def leaked():
+    return sorted(glob.glob(f"{TMP}/fcosim_fmus_*"))
+
+
+def run_cli(capsys, *argv):
+    before = leaked()
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    assert leaked() == before, "temporary FMU folders left behind"
+    return code, out, err
+
+
+@pytest.fixture
+def wedge_toml(tmp_path):
+    net = preset("kinematic")
+    net.experiment.stop = 1.0
+    path = tmp_path / "wedge.toml"
+    save_toml(net, path)
+    return path
+
+
+def edit(path, old, new):
+    text = path.read_text()
+    assert old in text, old
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+def test_run_preset_and_swap(capsys, tmp_path, fmu_paths):
+    code, out, _ = run_cli(capsys, "run", "kinematic", "--stop", "2", "--out", str(tmp_path / "a"),
+                           "--swap", "j_ctrl=Sbsmc", "--set", "k_ctrl.k1=0.05", "--quiet")
+    assert code == 0 and "400 steps" in out
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["status"] == "ok" and s["rows"] == 401 and set(s["rms"]) == {"j", "k", "l"}
+    header = (tmp_path / "a" / "results.csv").read_text().splitlines()[0]
+    assert header.startswith('"time","reference.x"')
+
+
+def test_round_trip_toml(capsys, tmp_path, wedge_toml, fmu_paths):
+    code, out, _ = run_cli(capsys, "run", str(wedge_toml), "--out", str(tmp_path / "o"), "--quiet",
+                           "--backend", "inprocess")
+    assert code == 0
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ('fmu = "Sbsmc"', 'fmu = "NoSuchBlock"', "block 'i_ctrl': unknown FMU 'NoSuchBlock'"),
+    ('fmu = "Afsbsmc"', 'fmu = "Afsbsmc.fmu"', "unknown FMU 'Afsbsmc.fmu': no such file"),
+    ('from = "i_ctrl.v"', 'from = "nobody.v"', "unknown instance 'nobody'"),
+    ('from = "i_ctrl.v"', 'from = "i_ctrl.speed"', "i_ctrl.speed is not a variable"),
+    ('from = "i_ctrl.v"', 'from = "i.v"', "i.v is an input of WmrPlant; a wire starts at an output"),
+    ('to = "i.v"', 'to = "i.x"', "i.x is an output of WmrPlant; a wire ends at an input"),
+    ('to = "i.v"', 'to = "i.omega"', "input i.omega has two sources"),
+    ("step = 0.005", "step = 0.0", "step = 0.0 s must be > 0"),
+    ("step = 0.005", "step = 0.3", "does not divide the interval"),
+    ("stop = 1.0", "stop = -1.0", "stop = -1.0 s must be after start = 0.0 s"),
+    ("[experiment]", "[experiment\n", "malformed TOML"),
+    ("x0 = 0.0", "x0 = \"zero\"", "i.x0 = 'zero' is not a number"),
+    ("d = 0.25", "dd = 0.25", "unknown parameter 'dd'"),
+])
+def test_bad_network_is_refused_with_a_clear_message(capsys, tmp_path, wedge_toml, old, new, message):
+    if old == 'fmu = "Sbsmc"':
+        old = 'fmu = "Afsbsmc"'
+    edit(wedge_toml, old, new)
+    code, _, err = run_cli(capsys, "run", str(wedge_toml), "--out", str(tmp_path / "o"), "--quiet")
+    assert code == 2
+    assert message in err
+    assert err.startswith("formation-cosim: error: ")
+
+
+def test_duplicate_block_names_are_refused():
+    net = preset("kinematic")
+    with pytest.raises(NetworkError, match="duplicate block name 'i'"):
+        net.add("i", "WmrPlant")
+
+
+def test_unconnected_input_is_warned_by_validate(capsys, tmp_path, wedge_toml, fmu_paths):
+    code, out, err = run_cli(capsys, "validate", str(wedge_toml))
+    assert code == 0 and "valid" in out
+    assert "warning: input i.delta_x is not connected" in err
+
+
+def test_refused_parameter_fails_the_run_naming_it(capsys, tmp_path, fmu_paths):
+    out = tmp_path / "bad"
+    code, _, err = run_cli(capsys, "run", "kinematic", "--set", "j_ctrl.b_min=-1", "--stop", "1",
+                           "--out", str(out), "--quiet")
+    assert code == 1
+    assert "instance 'j_ctrl'" in err and "b_min = -1.0" in err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and "b_min = -1.0" in s["reason"]
+
+
+@pytest.mark.parametrize("backend", ["fmu", "inprocess"])
+def test_non_finite_output_stops_the_run_and_keeps_rows(capsys, tmp_path, fmu_paths, backend):
+    out = tmp_path / backend
+    code, _, err = run_cli(capsys, "run", "kinematic", "--set", "i.x0=1.7e308", "--set", "i.v_max=0",
+                           "--stop", "5", "--out", str(out), "--quiet", "--backend", backend)
+    assert code == 1
+    assert " at t = " in err and ("is inf" in err or "is nan" in err)
+    s = json.loads((out / "summary.json").read_text())
+    rows = (out / "results.csv").read_text().splitlines()
+    assert s["status"] == "failed" and len(rows) - 1 == s["rows"] >= 1
+
+
+def test_existing_output_is_not_overwritten_without_force(capsys, tmp_path, fmu_paths):
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
+    code, _, err = run_cli(capsys, "run", "kinematic", "--stop", "1", "--out", str(out), "--quiet")
+    assert code == 2 and "pass --force" in err
+    assert (out / "keep.txt").read_text() == "x"
+
+
+@pytest.mark.parametrize("text", ["j_ctrl.k1", "k1=0.1", "j_ctrl.k1=abc", ".k1=1", "j_ctrl.=1"])
+def test_bad_set_is_refused(text):
+    with pytest.raises(NetworkError, match="--set"):
+        parse_set(text)
+
+
+@pytest.mark.parametrize("text", ["j_ctrl", "=Sbsmc", "j_ctrl=", "a=b=c"])
+def test_bad_swap_is_refused(text):
+    with pytest.raises(NetworkError, match="--swap"):
+        parse_swap(text)
+
+
+def test_info_shows_the_feed_through_order(capsys, fmu_paths):
+    code, out, _ = run_cli(capsys, "info", "kinematic")
+    assert code == 0 and "feed-through order: i_ctrl -> j_ctrl -> k_ctrl -> l_ctrl" in out
+    code, out, _ = run_cli(capsys, "info", "WmrPlant")
+    assert code == 0 and "x  <- (no feed-through)" in out

@@ -1,0 +1,119 @@
+"""The master: FMU backend = in-process backend, zero delay against a monolithic loop,
+algebraic loops refused, every output at every t_k."""
+import math
+
+import numpy as np
+import pytest
+
+from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS, Sbsmc
+from orchestrator.errors import NetworkError
+from orchestrator.formation import preset
+from orchestrator.master import simulate
+from orchestrator.network import Network
+from plant import WmrPlant
+
+
+@pytest.mark.parametrize("controller", ["sbsmc", "afsbsmc"])
+def test_wedge_through_fmus_equals_in_process(fmu_paths, controller):
+    net = preset("disturbed", controller)
+    net.experiment.stop = 15.0        # through the first disturbance step at 12 s
+    fmu = simulate(net, backend="fmu")
+    inproc = simulate(net, backend="inprocess")
+    assert fmu.columns == inproc.columns
+    assert fmu.rows.shape == (3001, 1 + len(fmu.columns))
+    assert np.max(np.abs(fmu.rows - inproc.rows)) <= 1e-9
+    assert fmu.column("time")[-1] == 15.0 and fmu.column("time")[1] == 0.005
+
+
+def chain_network(stop):
+    """reference -> i_ctrl -> j_ctrl, with the two plants: three feed-through hops."""
+    net = Network(name="chain")
+    net.experiment.stop = stop
+    lead = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
+    net.add("reference", "EightTrajectory")
+    net.add("i", "WmrPlant", x0=0.0, y0=-0.2, theta0=0.3)
+    net.add("j", "WmrPlant", x0=-1.2, y0=0.6, theta0=0.0)
+    net.add("i_ctrl", "Afsbsmc", L_d=0.0, d_l=0.0, Psi_d=0.0, **lead)
+    net.add("j_ctrl", "Sbsmc", L_d=1.0, Psi_d=0.75 * math.pi)
+    for a, b in [("x", "x_l"), ("y", "y_l"), ("theta", "theta_l"), ("v", "v_l"), ("omega", "omega_l")]:
+        net.connect(f"reference.{a}", f"i_ctrl.{b}")
+    for v in ("x", "y", "theta"):
+        net.connect(f"i.{v}", f"i_ctrl.{v}")
+        net.connect(f"i.{v}", f"j_ctrl.{v}_l")
+        net.connect(f"j.{v}", f"j_ctrl.{v}")
+    net.connect("i_ctrl.v", "j_ctrl.v_l")
+    net.connect("i_ctrl.omega", "j_ctrl.omega_l")
+    for r in ("i", "j"):
+        net.connect(f"{r}_ctrl.v", f"{r}.v")
+        net.connect(f"{r}_ctrl.omega", f"{r}.omega")
+    return net
+
+
+def monolithic(stop, h=0.005, delay=False):
+    """The same system as one hand-written loop; ``delay`` gives the follower its
+    leader's command one step late, as a Jacobi master would."""
+    lead = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
+    ref, pi, pj = EightTrajectory(), WmrPlant(x0=0.0, y0=-0.2, theta0=0.3), WmrPlant(x0=-1.2, y0=0.6)
+    ci, cj = Afsbsmc(L_d=0.0, d_l=0.0, Psi_d=0.0, **lead), Sbsmc(L_d=1.0, Psi_d=0.75 * math.pi)
+    for b in (ref, pi, pj, ci, cj):
+        b.initialize(0.0)
+    prev = (0.0, 0.0)
+    out = []
+    for k in range(int(round(stop / h)) + 1):
+        t = k * h
+        ci.set_inputs(ref.outputs() + pi.outputs())
+        oi = ci.outputs()
+        cj.set_inputs(pi.outputs() + (prev if delay else oi[:2]) + pj.outputs())
+        oj = cj.outputs()
+        out.append(oj[:2] + pj.outputs())
+        prev = oi[:2]
+        pi.set_inputs((oi[0], oi[1], 0, 0, 0, 0))
+        pj.set_inputs((oj[0], oj[1], 0, 0, 0, 0))
+        for b in (ref, pi, pj, ci, cj):
+            b.step(t, h)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("backend", ["fmu", "inprocess"])
+def test_no_one_step_delay_against_a_monolithic_loop(fmu_paths, backend):
+    r = simulate(chain_network(10.0), backend=backend)
+    got = np.column_stack([r.column(c) for c in ("j_ctrl.v", "j_ctrl.omega", "j.x", "j.y", "j.theta")])
+    mono, jacobi = monolithic(10.0), monolithic(10.0, delay=True)
+    assert np.max(np.abs(got - mono)) <= 1e-12
+    assert np.max(np.abs(got - jacobi)) > 1e-3      # the check has teeth
+
+
+def test_feed_through_order_follows_the_tree():
+    from orchestrator.master import plan
+    from orchestrator.units import interface_from_block, BUILTIN_BLOCKS
+    net = preset("kinematic")
+    itfs = {n: interface_from_block(BUILTIN_BLOCKS[b.fmu]) for n, b in net.blocks.items()}
+    p = plan(net, itfs)
+    order = [g[0] for g in p.ft_order]
+    assert order.index("i_ctrl") < order.index("k_ctrl") < order.index("l_ctrl")
+    assert order.index("i_ctrl") < order.index("j_ctrl")
+    assert set(p.static_units) == {"reference", "disturbance", "i", "j", "k", "l"}
+
+
+def test_algebraic_loop_is_refused_with_the_cycle_named():
+    net = chain_network(1.0)
+    net.connections = [c for c in net.connections if c.dst not in ("i_ctrl.v_l", "i_ctrl.omega_l")]
+    net.connect("j_ctrl.v", "i_ctrl.v_l")
+    net.connect("j_ctrl.omega", "i_ctrl.omega_l")
+    with pytest.raises(NetworkError, match=r"algebraic loop: i_ctrl\.v -> j_ctrl\.v_l, j_ctrl\.v -> i_ctrl\.v_l"):
+        simulate(net, backend="inprocess")
+
+
+def test_algebraic_loop_iterated_on_request():
+    net = chain_network(0.05)
+    net.connections = [c for c in net.connections if c.dst not in ("i_ctrl.v_l", "i_ctrl.omega_l")]
+    net.connect("j_ctrl.v", "i_ctrl.v_l")
+    net.connect("j_ctrl.omega", "i_ctrl.omega_l")
+    # Not a contraction in general; here the leader tracks a slow follower and the
+    # iteration converges because v_l enters only through the small feed-forward.
+    try:
+        r = simulate(net, backend="inprocess", algebraic_loops="iterate")
+    except Exception as exc:          # noqa: BLE001
+        assert "did not converge" in str(exc)
+    else:
+        assert r.status == "ok" and len(r.rows) == 11

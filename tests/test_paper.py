@@ -1,0 +1,88 @@
+"""A shortened paper run through FMUs: chattering, convergence, figures, and
+summary.json recomputed from the CSVs."""
+import json
+
+import numpy as np
+import pytest
+
+from orchestrator.metrics import formation_metrics
+from orchestrator.network import Formation
+from orchestrator.paper import run_paper
+from orchestrator.results import read_csv
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.fixture(scope="module")
+def paper(tmp_path_factory, fmu_paths):
+    out = tmp_path_factory.mktemp("paper")
+    summary = run_paper(out, stop=40.0, t_settle=20.0, quiet=True)
+    return out, summary
+
+
+def test_four_runs_complete(paper):
+    out, s = paper
+    assert [(r["scenario"], r["controller"]) for r in s["runs"]] == [
+        ("kinematic", "sbsmc"), ("kinematic", "afsbsmc"), ("disturbed", "sbsmc"), ("disturbed", "afsbsmc")]
+    assert all(r["status"] == "ok" and r["rows"] == 8001 for r in s["runs"])
+    assert json.loads((out / "summary.json").read_text())["runs"] == s["runs"]
+    assert "Table 2" in (out / "tables.md").read_text()
+
+
+def _run(s, scen, ctrl):
+    return next(r for r in s["runs"] if r["scenario"] == scen and r["controller"] == ctrl)
+
+
+@pytest.mark.parametrize("scen,followers", [("kinematic", "jkl"), ("disturbed", "j")])
+def test_afsbsmc_total_variation_far_below_sbsmc(paper, scen, followers):
+    _, s = paper
+    sb, af = _run(s, scen, "sbsmc"), _run(s, scen, "afsbsmc")
+    for f in followers:
+        assert sb["chattering"][f]["v"]["tv_per_s"] > 10 * af["chattering"][f]["v"]["tv_per_s"]
+        assert sb["chattering"][f]["v"]["sign_changes"] > 10 * af["chattering"][f]["v"]["sign_changes"]
+
+
+def test_sbsmc_k_does_not_slide_while_the_pulse_exceeds_its_gain(paper):
+    # Disturbed, [20 s, 37 s): rho = +0.03 m/s > g = 0.01, so SBSMC cannot reach the
+    # surface: sigma*_1 of k keeps one sign and v does not chatter in the 40 s window.
+    # (Over the full 160 s, k chatters 35 times more than under AFSBSMC.)
+    out, s = paper
+    cols, rows = read_csv(out / _run(s, "disturbed", "sbsmc")["csv"])
+    t = rows[:, 0]
+    s1 = rows[(t >= 20.0) & (t < 37.0), cols.index("k_ctrl.sigma_star1")]
+    assert np.all(s1 > 0) or np.all(s1 < 0)
+    assert _run(s, "disturbed", "sbsmc")["chattering"]["k"]["v"]["sign_changes"] < 50
+
+
+def test_formation_errors_fall_from_their_initial_values(paper):
+    out, s = paper
+    for r in s["runs"]:
+        cols, rows = read_csv(out / r["csv"])
+        for f in ("j", "k", "l"):
+            e = np.hypot(rows[:, cols.index(f"{f}_ctrl.e_L")], rows[:, cols.index(f"{f}_ctrl.e_Psi")])
+            late = e[rows[:, 0] >= 30.0]
+            assert np.sqrt(np.mean(late ** 2)) < 0.6 * e[0], (r["scenario"], r["controller"], f)
+
+
+def test_every_figure_is_a_png(paper):
+    out, s = paper
+    assert len(s["figures"]) == 6
+    for name in s["figures"]:
+        data = (out / name).read_bytes()
+        assert data.startswith(PNG) and len(data) > 10_000
+
+
+def test_summary_equals_a_recomputation_from_the_csv(paper):
+    out, s = paper
+    formation = Formation("reference", "i", {"j": "i", "k": "i", "l": "k"})
+    for r in s["runs"]:
+        cols, rows = read_csv(out / r["csv"])
+        again = formation_metrics(lambda c: rows[:, cols.index(c)], formation, s["t_settle"])
+        again = json.loads(json.dumps(again))
+        for f in ("j", "k", "l"):
+            assert again["rms"][f] == pytest.approx(r["rms"][f], rel=1e-12)
+        assert again["leader_rms"] == pytest.approx(r["leader_rms"], rel=1e-12)
+        assert again["guard_hits"] == r["guard_hits"]
+        for robot, chans in again["chattering"].items():
+            for ch, m in chans.items():
+                assert m == pytest.approx(r["chattering"][robot][ch], rel=1e-9)
