@@ -55,13 +55,21 @@ def test_sbsmc_k_does_not_slide_while_the_pulse_exceeds_its_gain(paper):
 
 
 def test_formation_errors_fall_from_their_initial_values(paper):
+    # Every run but SBSMC under the disturbance: its +0.03 m/s pulse on [12, 37) s
+    # exceeds SBSMC's g = 0.01, so SBSMC's errors stay large there while AFSBSMC,
+    # which needs no bound, rejects it (the paper's claim).
     out, s = paper
+    late_rms = {}
     for r in s["runs"]:
         cols, rows = read_csv(out / r["csv"])
         for f in ("j", "k", "l"):
             e = np.hypot(rows[:, cols.index(f"{f}_ctrl.e_L")], rows[:, cols.index(f"{f}_ctrl.e_Psi")])
             late = e[rows[:, 0] >= 30.0]
-            assert np.sqrt(np.mean(late ** 2)) < 0.6 * e[0], (r["scenario"], r["controller"], f)
+            late_rms[r["scenario"], r["controller"], f] = np.sqrt(np.mean(late ** 2))
+            if (r["scenario"], r["controller"]) != ("disturbed", "sbsmc"):
+                assert late_rms[r["scenario"], r["controller"], f] < 0.6 * e[0], (r["scenario"], r["controller"], f)
+    for f in ("j", "k", "l"):
+        assert late_rms["disturbed", "afsbsmc", f] < 0.5 * late_rms["disturbed", "sbsmc", f]
 
 
 def test_every_figure_is_a_png(paper):
