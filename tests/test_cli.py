@@ -145,3 +145,13 @@ def test_info_shows_the_feed_through_order(capsys, fmu_paths):
     assert code == 0 and "feed-through order: i_ctrl -> j_ctrl -> k_ctrl -> l_ctrl" in out
     code, out, _ = run_cli(capsys, "info", "WmrPlant")
     assert code == 0 and "x  <- (no feed-through)" in out
+
+
+def test_build_writes_five_fmus_and_skips_unchanged_ones(capsys, tmp_path):
+    code, out, _ = run_cli(capsys, "build", "--out", str(tmp_path))
+    names = sorted(p.name for p in tmp_path.glob("*.fmu"))
+    assert code == 0 and names == ["Afsbsmc.fmu", "EightTrajectory.fmu", "Sbsmc.fmu",
+                                   "StepDisturbance.fmu", "WmrPlant.fmu"]
+    stamps = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.fmu")}
+    code, _, _ = run_cli(capsys, "build", "--out", str(tmp_path))
+    assert code == 0 and {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.fmu")} == stamps
