@@ -280,7 +280,6 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout) -> RunRe
     result = RunResult(rows[:0], p.columns, steps=0, backend=backend, plan=p)
     ft_buf, late_buf = {}, {}
     for n in p.names:
-        unit = units[n]
         ft_buf[n] = (np.zeros(len(p.ft_inputs[n])), np.array([c for _, c in p.ft_inputs[n]], dtype=np.intp))
         late_buf[n] = (np.zeros(len(p.late_inputs[n])), np.array([c for _, c in p.late_inputs[n]], dtype=np.intp))
     started = time.perf_counter()

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS, Sbsmc
-from orchestrator.errors import NetworkError
+from orchestrator.errors import NetworkError, SimulationError
 from orchestrator.formation import preset
 from orchestrator.master import simulate
 from orchestrator.network import Network
@@ -104,16 +104,13 @@ def test_algebraic_loop_is_refused_with_the_cycle_named():
         simulate(net, backend="inprocess")
 
 
-def test_algebraic_loop_iterated_on_request():
+def test_algebraic_loop_iteration_reports_divergence():
+    # Leader and follower each pass the other's command straight through (slope ~1
+    # each way): Gauss-Seidel cannot converge, and says so with the time.
     net = chain_network(0.05)
     net.connections = [c for c in net.connections if c.dst not in ("i_ctrl.v_l", "i_ctrl.omega_l")]
     net.connect("j_ctrl.v", "i_ctrl.v_l")
     net.connect("j_ctrl.omega", "i_ctrl.omega_l")
-    # Not a contraction in general; here the leader tracks a slow follower and the
-    # iteration converges because v_l enters only through the small feed-forward.
-    try:
-        r = simulate(net, backend="inprocess", algebraic_loops="iterate")
-    except Exception as exc:          # noqa: BLE001
-        assert "did not converge" in str(exc)
-    else:
-        assert r.status == "ok" and len(r.rows) == 11
+    with pytest.raises(SimulationError, match=r"algebraic loop i_ctrl, j_ctrl: fixed-point "
+                                              r"iteration did not converge in 100 sweeps at t = 0.0 s"):
+        simulate(net, backend="inprocess", algebraic_loops="iterate")
