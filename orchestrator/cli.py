@@ -69,7 +69,7 @@ def load_network(arg: str, controller: Optional[str] = None):
     return net
 
 
-def _apply_options(net, args, interfaces=None):
+def _apply_options(net, args):
     from .formation import swap
     if getattr(args, "stop", None) is not None:
         net.experiment.stop = args.stop

@@ -61,7 +61,7 @@ def test_round_trip_toml(capsys, tmp_path, wedge_toml, fmu_paths):
 
 
 @pytest.mark.parametrize("old,new,message", [
-    ('fmu = "Sbsmc"', 'fmu = "NoSuchBlock"', "block 'i_ctrl': unknown FMU 'NoSuchBlock'"),
+    ('fmu = "Afsbsmc"', 'fmu = "NoSuchBlock"', "block 'i_ctrl': unknown FMU 'NoSuchBlock'"),
     ('fmu = "Afsbsmc"', 'fmu = "Afsbsmc.fmu"', "unknown FMU 'Afsbsmc.fmu': no such file"),
     ('from = "i_ctrl.v"', 'from = "nobody.v"', "unknown instance 'nobody'"),
     ('from = "i_ctrl.v"', 'from = "i_ctrl.speed"', "i_ctrl.speed is not a variable"),
@@ -76,8 +76,6 @@ def test_round_trip_toml(capsys, tmp_path, wedge_toml, fmu_paths):
     ("d = 0.25", "dd = 0.25", "unknown parameter 'dd'"),
 ])
 def test_bad_network_is_refused_with_a_clear_message(capsys, tmp_path, wedge_toml, old, new, message):
-    if old == 'fmu = "Sbsmc"':
-        old = 'fmu = "Afsbsmc"'
     edit(wedge_toml, old, new)
     code, _, err = run_cli(capsys, "run", str(wedge_toml), "--out", str(tmp_path / "o"), "--quiet")
     assert code == 2
