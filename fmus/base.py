@@ -9,8 +9,11 @@ What it adds to pythonfmu's ``Fmi2Slave``:
   ``InitialUnknowns`` lists every output, as FMI 2.0 and fmpy's validation require;
 - batched ``get_real``/``set_real``: one dispatch per call instead of one getter
   lambda per variable;
-- parameters are checked when initialization mode is entered: a refused value fails
-  ``fmi2EnterInitializationMode`` with a message naming the parameter and its value.
+- parameters can be set until ``fmi2ExitInitializationMode``, as FMI 2.0 allows for
+  ``variability="fixed"``, ``initial="exact"`` (libcosim sets them in initialization
+  mode). They are checked when initialization mode is entered and again when it is
+  left if one changed: a refused value fails that call with a message naming the
+  parameter and its value.
 """
 from __future__ import annotations
 
@@ -84,6 +87,8 @@ class BlockSlave(Fmi2Slave):
                            variability=Fmi2Variability.fixed, initial=Fmi2Initial.exact,
                            description=f"{p.description} [{p.unit}]"), (_PAR, p.name), p.unit)
         self._get_plan: Dict[tuple, Optional[List[int]]] = {}
+        self._stale = False     # a parameter changed after the block was initialized
+        self._fixed = False     # initialization mode was left: parameters are fixed
 
     def _add(self, var: Real, kind: Tuple[int, object], unit: str) -> None:
         block, key = self.block, kind[1]
@@ -103,6 +108,14 @@ class BlockSlave(Fmi2Slave):
 
     def enter_initialization_mode(self) -> None:
         self.block.initialize(self._start_time)
+        self._stale = False
+
+    def exit_initialization_mode(self) -> None:
+        # a parameter set in initialization mode: start again from the new values
+        if self._stale:
+            self.block.initialize(self._start_time)
+            self._stale = False
+        self._fixed = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         # An exception escaping into pythonfmu is reported as fmi2Fatal and leaves the
@@ -125,6 +138,9 @@ class BlockSlave(Fmi2Slave):
             plan = [k[1] for k in kinds] if all(k[0] == _OUT for k in kinds) else None
             self._get_plan[key] = plan
         block = self.block
+        if self._stale:
+            block.initialize(self._start_time)
+            self._stale = False
         if plan is not None:
             if not block._initialized:
                 raise BlockError(f"{self.instance_name}: outputs are defined only after "
@@ -147,11 +163,12 @@ class BlockSlave(Fmi2Slave):
             if kind == _IN:
                 setattr(block, name, value)
             elif kind == _PAR:
-                if block._initialized:
+                if self._fixed:
                     raise BlockError(
                         f"{self.instance_name}: parameter {name} is fixed; set it before "
-                        "fmi2EnterInitializationMode")
+                        "fmi2ExitInitializationMode")
                 block.set_parameter(name, value)
+                self._stale = block._initialized
             else:
                 raise BlockError(f"{self.instance_name}: {self.vars[vr].name} is an "
                                  "output and cannot be set")

@@ -136,6 +136,34 @@ def test_bad_parameter_is_refused_at_initialization(fmu_paths, name, param, valu
     # pythonfmu reports fmi2Fatal: by FMI 2.0 no further call on this instance.
 
 
+def test_parameters_can_be_set_in_initialization_mode(fmu_paths):
+    # FMI 2.0 allows it for fixed/exact parameters, and libcosim does it.
+    inst = Loaded(fmu_paths["WmrPlant"], name="late")
+    fmu, vr = inst.fmu, inst.vr
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    assert fmu.getReal([vr["x"]]) == [0.0]
+    fmu.setReal([vr["x0"], vr["theta0"]], [1.5, 0.25])
+    assert fmu.getReal([vr["x"], vr["theta"]]) == [1.5, 0.25]   # initial unknowns follow
+    fmu.exitInitializationMode()
+    assert fmu.getReal([vr["x"], vr["theta"]]) == [1.5, 0.25]
+    with pytest.raises(Exception):
+        fmu.setReal([vr["x0"]], [2.0])
+    assert any("x0 is fixed; set it before fmi2ExitInitializationMode" in m
+               for m in inst.messages)
+
+
+def test_a_bad_parameter_set_in_initialization_mode_fails_the_exit(fmu_paths):
+    inst = Loaded(fmu_paths["WmrPlant"], name="late_bad")
+    fmu, vr = inst.fmu, inst.vr
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([vr["d"]], [-1.0])
+    with pytest.raises(Exception, match="fmi2ExitInitializationMode failed"):
+        fmu.exitInitializationMode()
+    assert any("d = -1.0" in m for m in inst.messages)
+
+
 def test_several_instances_of_one_fmu_in_one_process(fmu_paths):
     # pythonfmu 0.7.0 crashed at the second instance without keep_module_alive.
     instances = [Loaded(fmu_paths["WmrPlant"], name=f"p{k}") for k in range(6)]
