@@ -56,9 +56,12 @@ def load_network(arg: str, controller: Optional[str] = None):
     if path.suffix.lower() == ".toml":
         from .network import load_toml
         net = load_toml(path)
+    elif path.suffix.lower() == ".ssp":
+        from .ssp import load_ssp
+        net = load_ssp(path)
     else:
-        raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}) nor a .toml "
-                           "network file")
+        raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
+                           "file nor an .ssp archive")
     if controller:
         from .formation import CONTROLLERS, swap
         if net.formation is None:
@@ -122,7 +125,7 @@ def cmd_run(args) -> int:
     try:
         result = simulate(net, backend=args.backend, fmu_dir=args.fmu_dir,
                           algebraic_loops=args.algebraic_loops, progress=update,
-                          step_timeout=args.step_timeout)
+                          step_timeout=args.step_timeout, stepping=args.stepping)
     except SimulationError as exc:
         close()
         if exc.result is not None:
@@ -140,6 +143,15 @@ def cmd_run(args) -> int:
         for f, v in s["rms"].items():
             print(f"  rms {f}: L {v['L']:.4f} m, Psi {v['Psi']:.4f} rad")
         print(f"  leader rms {s['leader_rms']:.4f} m")
+    return 0
+
+
+def cmd_export_ssp(args) -> int:
+    from .ssp import export_ssp
+    net = _apply_options(load_network(args.network, args.controller), args)
+    out = export_ssp(net, Path(args.out), fmu_dir=args.fmu_dir, force=args.force)
+    print(f"{net.name}: {len(net.blocks)} components, {len(net.connections)} connections "
+          f"-> {out}")
     return 0
 
 
@@ -193,7 +205,7 @@ def cmd_validate(args) -> int:
     try:
         itfs = {}
         for n, b in net.blocks.items():
-            path = resolve_fmu(b.fmu, args.fmu_dir, f"block {n!r}")
+            path = resolve_fmu(b.fmu, args.fmu_dir, f"block {n!r}", cache)
             for pr in validate_fmu(str(path)):
                 problems.append(f"{path.name}: {pr}")
             itfs[n] = interface_of(b.fmu, args.fmu_dir, cache, f"block {n!r}", "fmu")
@@ -248,16 +260,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a network (a preset or a .toml)")
     r.add_argument("network", metavar="NETWORK_OR_PRESET",
-                   help="kinematic, disturbed, disturbed-as-printed, or a .toml file")
+                   help="kinematic, disturbed, disturbed-as-printed, a .toml or an .ssp")
     common(r)
     r.add_argument("--backend", choices=["fmu", "inprocess"], default="fmu")
     r.add_argument("--out", help="output folder (default results/NETWORK)")
     r.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse")
+    r.add_argument("--stepping", choices=["zero-delay", "jacobi", "jacobi-zero-start"],
+                   default="zero-delay",
+                   help="zero-delay: MATH.md 6 (default). jacobi: step all, then transfer "
+                        "values, as libcosim does; jacobi-zero-start: as fmpy's "
+                        "simulate_ssp does (inputs 0.0 in the first step). For comparisons")
     r.add_argument("--step-timeout", type=float, default=None,
                    help="per-step wall-clock limit of one FMU [s] (default: none)")
     r.set_defaults(func=cmd_run)
+
+    x = sub.add_parser("export-ssp", help="write a network as an SSP 1.0 archive")
+    x.add_argument("network", metavar="NETWORK_OR_PRESET",
+                   help="kinematic, disturbed, disturbed-as-printed, a .toml or an .ssp")
+    x.add_argument("out", metavar="OUT.ssp")
+    common(x)
+    x.add_argument("--force", action="store_true", help="overwrite an existing file")
+    x.set_defaults(func=cmd_export_ssp)
 
     i = sub.add_parser("info", help="variables of an FMU, or wires and order of a network")
     i.add_argument("target", metavar="FMU_OR_NETWORK")

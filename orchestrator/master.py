@@ -223,6 +223,7 @@ class RunResult:
     steps: int = 0
     wall_s: float = 0.0
     backend: str = "fmu"
+    stepping: str = "zero-delay"
     plan: Optional[Plan] = None
     warnings: List[str] = field(default_factory=list)
 
@@ -241,10 +242,16 @@ class RunResult:
 
 def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
              algebraic_loops: str = "refuse", progress: Optional[Callable] = None,
-             step_timeout: Optional[float] = None) -> RunResult:
-    """Run ``net``; raise ``SimulationError`` (with ``.result``) on a failure mid-run."""
+             step_timeout: Optional[float] = None, stepping: str = "zero-delay") -> RunResult:
+    """Run ``net``; raise ``SimulationError`` (with ``.result``) on a failure mid-run.
+
+    ``stepping="jacobi"`` steps every unit first and transfers values afterwards, as
+    libcosim and fmpy's ``simulate_ssp`` do (one step of delay per feed-through hop).
+    It exists to compare with them; the product is ``"zero-delay"`` (MATH.md 6)."""
     if backend not in ("fmu", "inprocess"):
         raise NetworkError(f"unknown backend {backend!r}: use fmu or inprocess")
+    if stepping not in STEPPINGS:
+        raise NetworkError(f"unknown stepping {stepping!r}: use {' or '.join(STEPPINGS)}")
     n_steps = net.experiment.steps()
     cache = FmuCache()
     units: Dict[str, object] = {}
@@ -255,10 +262,11 @@ def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
             log.debug("input %s is not connected: it keeps its start value", u)
         for name, b in net.blocks.items():
             if backend == "fmu":
-                units[name] = FmuUnit(name, resolve_fmu(b.fmu, fmu_dir, f"block {name!r}"), cache)
+                units[name] = FmuUnit(name, resolve_fmu(b.fmu, fmu_dir, f"block {name!r}", cache),
+                                      cache)
             else:
                 units[name] = InProcessUnit(name, b.fmu)
-        return _run(net, p, units, n_steps, backend, progress, step_timeout)
+        return _run(net, p, units, n_steps, backend, progress, step_timeout, stepping)
     finally:
         problems = []
         for name, unit in units.items():
@@ -271,13 +279,20 @@ def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
             log.warning("while freeing instances: %s", pr)
 
 
-def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout) -> RunResult:
+#: zero-delay: MATH.md 6, the product. jacobi: step all, then transfer (libcosim).
+#: jacobi-zero-start: jacobi, with every input 0.0 in the first step (fmpy simulate_ssp).
+STEPPINGS = ("zero-delay", "jacobi", "jacobi-zero-start")
+
+
+def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
+         stepping="zero-delay") -> RunResult:
     exp = net.experiment
     t0, h = exp.start, exp.step
     ncol = len(p.columns)
     y = np.zeros(ncol)
     rows = np.empty((n_steps + 1, ncol + 1))
-    result = RunResult(rows[:0], p.columns, steps=0, backend=backend, plan=p)
+    result = RunResult(rows[:0], p.columns, steps=0, backend=backend, plan=p,
+                       stepping=stepping)
     ft_buf, late_buf = {}, {}
     for n in p.names:
         ft_buf[n] = (np.zeros(len(p.ft_inputs[n])), np.array([c for _, c in p.ft_inputs[n]], dtype=np.intp))
@@ -320,10 +335,24 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout) -> RunRe
         all_units = [units[n] for n in p.names]
         loops = any(len(g) > 1 for g in p.ft_order)
         report_every = max(1, n_steps // 200)
+        jacobi = stepping.startswith("jacobi")
+        zeros = np.zeros_like(y) if stepping == "jacobi-zero-start" else None
+        if jacobi:
+            # every input set from the outputs of the previous step, all at once
+            late, static, ft_groups, loops = [], all_units, [], False
+            for n in p.names:
+                both = sorted(p.ft_inputs[n] + p.late_inputs[n], key=lambda x: x[1])
+                buf = (np.zeros(len(both)), np.array([c for _, c in both], dtype=np.intp))
+                o0 = p.offset[n]
+                units[n].bind([i for i, _ in both], p.outputs[n], buf[0],
+                              y[o0:o0 + len(p.outputs[n])])
+                if both:
+                    late.append((units[n], True) + buf)
         for k in range(n_steps + 1):
             t = t0 + k * h
-            for u in static:
-                u.get_outputs(t)
+            if not (jacobi and k == 0):      # Jacobi: y at t0 is the initialization's
+                for u in static:
+                    u.get_outputs(t)
             if loops:
                 _propagate(p, units, setters, y, t, static_done=True)
             else:
@@ -343,8 +372,9 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout) -> RunRe
                                       "(step k = %d): the run was stopped there" % k, result)
             if k == n_steps:
                 break
+            src = zeros if zeros is not None and k == 0 else y
             for unit, _, buf, idx in late:
-                np.take(y, idx, out=buf)
+                np.take(src, idx, out=buf)
                 unit.set_inputs(t)
             if step_timeout is None:
                 for u in all_units:

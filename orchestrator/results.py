@@ -52,7 +52,7 @@ def _clean(x):
 
 def summary(result: RunResult, net, t_settle: float = T_SETTLE) -> dict:
     s = {"network": net.name, "status": result.status, "reason": result.reason,
-         "backend": result.backend, "steps": result.steps, "rows": int(len(result.rows)),
+         "backend": result.backend, "stepping": result.stepping, "steps": result.steps, "rows": int(len(result.rows)),
          "wall_s": round(result.wall_s, 4),
          "experiment": vars(net.experiment).copy(), "t_settle": t_settle}
     if net.formation is not None and len(result.rows):

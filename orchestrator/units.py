@@ -84,8 +84,17 @@ def interface_from_model_description(md) -> Interface:
     return itf
 
 
-def resolve_fmu(fmu: str, fmu_dir: Optional[Path], where: str) -> Path:
-    """A built-in FMU name (``"Sbsmc"``) or a path to an ``.fmu``."""
+def resolve_fmu(fmu: str, fmu_dir: Optional[Path], where: str,
+                cache: Optional["FmuCache"] = None) -> Path:
+    """A built-in FMU name (``"Sbsmc"``), a path to an ``.fmu``, or an FMU inside an
+    SSP archive (``"net.ssp!resources/Sbsmc.fmu"``, extracted into ``cache``)."""
+    from .ssp import split_member
+    inside = split_member(fmu)
+    if inside is not None:
+        if cache is None:
+            raise NetworkError(f"{where}: {fmu!r} is inside an SSP archive; it needs a "
+                               "cache folder to be extracted into")
+        return cache.member_file(*inside, where=where)
     if fmu in BUILTIN_BLOCKS:
         if fmu_dir is None:
             from fmus.build import build_fmus
@@ -108,6 +117,7 @@ class FmuCache:
         self.root = Path(tempfile.mkdtemp(prefix="fcosim_fmus_"))
         self._md: Dict[Path, object] = {}
         self._dir: Dict[Path, Path] = {}
+        self._members: Dict[Tuple[Path, str], Path] = {}
 
     def model_description(self, path: Path):
         path = Path(path).resolve()
@@ -130,6 +140,18 @@ class FmuCache:
                 raise NetworkError(f"{path}: not a zip archive, so not an FMU") from None
             self._dir[path] = target
         return self._dir[path]
+
+    def member_file(self, archive: Path, member: str, where: str) -> Path:
+        """Extract one FMU of an SSP archive (once) and return its path."""
+        from .ssp import read_member
+        key = (Path(archive).resolve(), member)
+        if key not in self._members:
+            data = read_member(Path(archive), member, MAX_MEMBER_BYTES, where)
+            target = self.root / f"ssp{len(self._members)}" / Path(member).name
+            target.parent.mkdir(parents=True)
+            target.write_bytes(data)
+            self._members[key] = target
+        return self._members[key]
 
     def close(self) -> None:
         shutil.rmtree(self.root, ignore_errors=True)
@@ -410,4 +432,4 @@ def interface_of(fmu: str, fmu_dir: Optional[Path], cache: FmuCache, where: str,
     if backend == "inprocess" and fmu in BUILTIN_BLOCKS:
         return interface_from_block(BUILTIN_BLOCKS[fmu])
     return interface_from_model_description(
-        cache.model_description(resolve_fmu(fmu, fmu_dir, where)))
+        cache.model_description(resolve_fmu(fmu, fmu_dir, where, cache)))

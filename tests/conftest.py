@@ -1,4 +1,27 @@
+"""Shared fixtures and helpers: the FMUs built once, and the CLI run the way a user
+runs it (no traceback, no temporary folder left behind)."""
+import glob
+import tempfile
+
 import pytest
+
+TMP = tempfile.gettempdir()
+
+
+def leaked():
+    return sorted(glob.glob(f"{TMP}/fcosim_fmus_*"))
+
+
+def run_cli(capsys, *argv):
+    """``(exit code, stdout, stderr)`` of ``formation-cosim *argv``, asserting that no
+    traceback was printed and no temporary FMU folder was left behind."""
+    from orchestrator.cli import main
+    before = leaked()
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    assert leaked() == before, "temporary FMU folders left behind"
+    return code, out, err
 
 
 @pytest.fixture(scope="session")

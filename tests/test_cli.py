@@ -1,8 +1,6 @@
 """Bad input through the CLI: one clear message naming what and where, a non-zero exit
 code, no traceback, nothing leaked, rows computed before a failure kept."""
-import glob
 import json
-import tempfile
 from pathlib import Path
 
 import pytest
@@ -12,20 +10,7 @@ from orchestrator.errors import NetworkError
 from orchestrator.formation import preset
 from orchestrator.network import save_toml
 
-TMP = tempfile.gettempdir()
-
-
-def leaked():
-    return sorted(glob.glob(f"{TMP}/fcosim_fmus_*"))
-
-
-def run_cli(capsys, *argv):
-    before = leaked()
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    assert "Traceback" not in err
-    assert leaked() == before, "temporary FMU folders left behind"
-    return code, out, err
+from conftest import leaked, run_cli
 
 
 @pytest.fixture

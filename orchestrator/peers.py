@@ -1,0 +1,147 @@
+"""Run an exported SSP in the peers: libcosim (through libcosimpy) and fmpy's
+``simulate_ssp``. Used by the interoperability tests, the benchmark and the docs.
+
+Both peers step every FMU from ``t_k`` to ``t_k+1`` first and transfer outputs to
+inputs afterwards (Jacobi), so a controller acts on values one step old, and each
+feed-through hop (leader controller -> follower controller) adds one more step. Their
+rows are returned on our grid: row ``k`` holds the outputs at ``t_k``, for
+``k = 1..N`` (fmpy records after each step, under the time the step started from;
+libcosim's row 0 is its initial state and is dropped so both peers cover the same
+rows).
+
+libcosim aborts the whole process when an FMU fails inside one of its worker threads,
+so the tests and the benchmark call it through ``python -m orchestrator.peers`` in a
+child process.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Tuple
+
+import numpy as np
+
+__all__ = ["run_libcosim", "run_fmpy_ssp", "run_in_child"]
+
+
+def run_libcosim(ssp: Path, stop: float) -> Tuple[List[str], np.ndarray, float]:
+    """``(columns, rows, wall_s)``: every output of every component in the SSD's order,
+    rows ``k = 1..N`` with ``time`` first. The step is the SSP's
+    ``osp:FixedStepAlgorithm``."""
+    from libcosimpy._internal import libcosimc, wrap_function
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    from .ssp import load_ssp
+    net = load_ssp(ssp)
+    exp, order = net.experiment, list(net.blocks)
+    n_steps = int(round((stop - exp.start) / exp.step))
+    log_output_level(CosimLogLevel.ERROR)
+    started = time.perf_counter()
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    observed: List[Tuple[int, int, str]] = []
+    for info in sorted(ex.slave_infos(), key=lambda s: order.index(s.name.decode())):
+        name = info.name.decode()
+        for v in ex.slave_variables(info.index):
+            if v.causality == CosimVariableCausality.OUTPUT.value and \
+                    v.type == CosimVariableType.REAL.value:
+                observed.append((info.index, v.reference, f"{name}.{v.name.decode()}"))
+    ts = CosimObserver.create_time_series()
+    ex.add_observer(ts)
+    for idx, vr, _ in observed:
+        ts.start_time_series(idx, vr, CosimVariableType.REAL)
+    if not ex.simulate_until(int(round(stop * 1e9))):
+        raise RuntimeError(f"libcosim: the simulation failed: {ex.status()}")
+    # libcosimpy 0.0.6 trims its samples by counting step numbers equal to 0, which
+    # drops a real sample; call libcosimc directly and use the count it returns.
+    Doubles, Ints = ctypes.c_double * n_steps, ctypes.c_int64 * n_steps
+    get = wrap_function(libcosimc(), "cosim_observer_slave_get_real_samples",
+                        ctypes.c_int64, [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32,
+                                         ctypes.c_int64, ctypes.c_size_t, Doubles, Ints,
+                                         Ints])
+    columns, data = ["time"], []
+    for idx, vr, col in observed:
+        vals, steps, times = Doubles(), Ints(), Ints()
+        got = get(ctypes.cast(ts.ptr(), ctypes.c_void_p), idx, vr, 1, n_steps, vals,
+                  steps, times)
+        if got != n_steps:
+            raise RuntimeError(f"libcosim: {got} samples of {col}, expected {n_steps}")
+        if not data:
+            data.append(np.array(times[:], dtype=float) * 1e-9)
+        columns.append(col)
+        data.append(np.array(vals[:]))
+    wall = time.perf_counter() - started
+    return columns, np.column_stack(data), wall
+
+
+def run_fmpy_ssp(ssp: Path, stop: float, step: float) -> Tuple[List[str], np.ndarray, float]:
+    """``(columns, rows, wall_s)`` from fmpy's ``simulate_ssp``, with the parameters
+    handed over as fmpy needs them (``fmpy_parameter_set``); rows ``k = 1..N``."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from .ssp import fmpy_parameter_set, load_ssp
+    started = time.perf_counter()
+    net = load_ssp(ssp)
+    res = simulate_ssp(str(ssp), start_time=net.experiment.start, stop_time=stop,
+                       step_size=step, parameter_set=fmpy_parameter_set(net))
+    wall = time.perf_counter() - started
+    n = int(round((stop - net.experiment.start) / step))
+    res = res[:n]                 # time accumulates by +=, which may add one row
+    outputs = {f"{n_}.{v}" for n_, b in net.blocks.items() for v in _outputs(net, n_)}
+    columns = ["time"] + [c for c in res.dtype.names[1:] if c in outputs]
+    rows = np.column_stack([net.experiment.start + step * np.arange(1, len(res) + 1)]
+                           + [res[c] for c in columns[1:]])
+    return columns, rows, wall
+
+
+def _outputs(net, name: str) -> List[str]:
+    from .units import FmuCache, interface_of
+    cache = FmuCache()
+    try:
+        return list(interface_of(net.blocks[name].fmu, None, cache, name, "fmu").outputs)
+    finally:
+        cache.close()
+
+
+def run_in_child(peer: str, ssp: Path, stop: float, step: float, out: Path,
+                 timeout: float = 600.0) -> Dict:
+    """Run one peer in a fresh Python process; return its JSON report (wall time,
+    peak memory) and leave the rows in ``out`` (``.npz``)."""
+    import subprocess
+    cmd = [sys.executable, "-m", "orchestrator.peers", peer, str(ssp), "--stop", repr(stop),
+           "--step", repr(step), "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{peer} on {ssp} failed with exit code {proc.returncode}:\n"
+                           f"{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    import resource
+    ap = argparse.ArgumentParser(prog="python -m orchestrator.peers",
+                                 description="run an SSP in libcosim or fmpy's simulate_ssp")
+    ap.add_argument("peer", choices=["libcosim", "fmpy-ssp"])
+    ap.add_argument("ssp", type=Path)
+    ap.add_argument("--stop", type=float, required=True)
+    ap.add_argument("--step", type=float, required=True)
+    ap.add_argument("--out", type=Path, help="write columns and rows to this .npz")
+    args = ap.parse_args(argv)
+    if args.peer == "libcosim":
+        columns, rows, wall = run_libcosim(args.ssp, args.stop)
+    else:
+        columns, rows, wall = run_fmpy_ssp(args.ssp, args.stop, args.step)
+    if args.out:
+        np.savez(args.out, columns=np.array(columns), rows=rows)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(json.dumps({"peer": args.peer, "wall_s": wall, "rows": int(len(rows)),
+                      "columns": len(columns) - 1, "peak_mib": peak}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,455 @@
+"""SSP 1.0: a network as ``SystemStructure.ssd`` plus its FMUs under ``resources/``.
+
+What we write is the standard form, read by libcosim and by fmpy's ``simulate_ssp``:
+
+* the literal prefixes ``ssd:``, ``ssc:``, ``ssv:``, ``osp:`` (libcosim matches the
+  prefixes, not the namespaces);
+* every connector with its type (``ssc:Real``). Each component declares all its
+  outputs, and the inputs that are wired: fmpy 0.3.32 crashes on a declared input
+  without a wire, and libcosim refuses a wire to an undeclared connector;
+* parameters inline, one ``ssv:ParameterSet`` per component, with names relative to the
+  component (``d``, not ``i.d``), as the standard and libcosim read them;
+* the step as an ``osp:FixedStepAlgorithm`` annotation of ``ssd:DefaultExperiment``;
+* the formation (which instances are the reference, the leader and the followers) as a
+  ``org.formation-cosim`` annotation of the system, which other tools ignore.
+
+fmpy applies a parameter only when its name carries the component's name as a prefix,
+and it matches that prefix without a dot boundary (component ``i`` would take
+``i_ctrl.k1``). ``fmpy_parameter_set`` gives fmpy the set it needs.
+
+Reading is for files from others: the archive is opened with the checks of
+``orchestrator.units`` (no ``..``, absolute paths or links, a size limit), the XML with
+defusedxml (no DTD, no entities), and each component's FMU stays inside the archive
+until a run extracts it into its temporary folder (``"net.ssp!resources/X.fmu"``).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import xml.etree.ElementTree as ET
+import zipfile
+import zlib
+from pathlib import Path, PurePosixPath
+from typing import Dict, List, Optional, Tuple
+
+from .errors import NetworkError, OutputExistsError
+from .network import Experiment, Formation, Network
+
+__all__ = ["export_ssp", "load_ssp", "fmpy_parameter_set", "NS", "SSP_MEMBER_SEP",
+           "split_member", "read_member"]
+
+log = logging.getLogger(__name__)
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "fc": "urn:formation-cosim:ssp:1",
+}
+OSP_TYPE = "com.opensimulationplatform"
+FC_TYPE = "org.formation-cosim"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+SSD_NAME = "SystemStructure.ssd"
+SSP_MEMBER_SEP = "!"
+MAX_XML_BYTES = 16 * 1024 * 1024
+_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+
+def _q(tag: str) -> str:
+    prefix, local = tag.split(":")
+    return f"{{{NS[prefix]}}}{local}"
+
+
+def _num(x: float) -> str:
+    """``repr`` keeps every bit of a double, so a round trip is exact."""
+    return repr(float(x))
+
+
+# -- writing ---------------------------------------------------------------------------
+def _variable_types(md) -> Dict[str, str]:
+    return {v.name: v.type for v in md.modelVariables}
+
+
+def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
+               force: bool = False) -> Path:
+    """Write ``net`` as an SSP archive at ``out``; return the path.
+
+    The network is checked first (causality, feed-through, parameters), so an archive
+    that would not run is never written. The file appears complete or not at all.
+    """
+    from .master import plan
+    from .units import FmuCache, interface_of, resolve_fmu
+    out = Path(out)
+    if out.suffix.lower() != ".ssp":
+        raise NetworkError(f"{out}: an SSP file must end in .ssp")
+    if out.exists() and not force:
+        raise OutputExistsError(f"{out}: the file exists; pass --force to overwrite it")
+    cache = FmuCache()
+    try:
+        itfs, paths, types = {}, {}, {}
+        for name, b in net.blocks.items():
+            where = f"block {name!r}"
+            paths[name] = resolve_fmu(b.fmu, fmu_dir, where, cache)
+            itfs[name] = interface_of(b.fmu, fmu_dir, cache, where, "fmu")
+            types[name] = _variable_types(cache.model_description(paths[name]))
+        plan(net, itfs, "iterate")   # causality and names; a loop is the reader's choice
+        members = _resource_names(paths)
+        root = _ssd_tree(net, itfs, types, members)
+        xml = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.partial")
+        try:
+            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+                z.writestr(SSD_NAME, xml)
+                for src, member in sorted(set((str(paths[n]), members[n]) for n in paths),
+                                          key=lambda p: p[1]):
+                    z.write(src, member, compress_type=zipfile.ZIP_STORED)
+            os.replace(tmp, out)
+        finally:
+            tmp.unlink(missing_ok=True)
+    finally:
+        cache.close()
+    return out
+
+
+def _resource_names(paths: Dict[str, Path]) -> Dict[str, str]:
+    """``resources/<stem>.fmu`` per instance; one member per distinct file."""
+    by_file: Dict[Path, str] = {}
+    used = set()
+    out = {}
+    for name, path in paths.items():
+        key = Path(path).resolve()
+        if key not in by_file:
+            stem, n = Path(path).stem, 1
+            member = f"resources/{stem}.fmu"
+            while member in used:
+                n += 1
+                member = f"resources/{stem}_{n}.fmu"
+            used.add(member)
+            by_file[key] = member
+        out[name] = by_file[key]
+    return out
+
+
+def _ssd_tree(net: Network, itfs, types, members) -> ET.Element:
+    wired_inputs = {c.dst for c in net.connections}
+    root = ET.Element(_q("ssd:SystemStructureDescription"),
+                      {"name": net.name, "version": "1.0"})
+    system = ET.SubElement(root, _q("ssd:System"), {"name": net.name})
+    elements = ET.SubElement(system, _q("ssd:Elements"))
+    for name, b in net.blocks.items():
+        comp = ET.SubElement(elements, _q("ssd:Component"),
+                             {"name": name, "type": FMU_TYPE, "source": members[name]})
+        itf = itfs[name]
+        conns = [(v, "input") for v in itf.inputs if f"{name}.{v}" in wired_inputs]
+        conns += [(v, "output") for v in itf.outputs]
+        if conns:
+            cs = ET.SubElement(comp, _q("ssd:Connectors"))
+            for var, kind in conns:
+                c = ET.SubElement(cs, _q("ssd:Connector"), {"name": var, "kind": kind})
+                ET.SubElement(c, _q(f"ssc:{types[name].get(var, 'Real')}"))
+        if b.parameters:
+            binds = ET.SubElement(comp, _q("ssd:ParameterBindings"))
+            bind = ET.SubElement(binds, _q("ssd:ParameterBinding"))
+            values = ET.SubElement(bind, _q("ssd:ParameterValues"))
+            pset = ET.SubElement(values, _q("ssv:ParameterSet"),
+                                 {"version": "1.0", "name": f"{name}_parameters"})
+            params = ET.SubElement(pset, _q("ssv:Parameters"))
+            for pname, value in b.parameters.items():
+                p = ET.SubElement(params, _q("ssv:Parameter"), {"name": pname})
+                typ = itf.parameters[pname][1]
+                if typ == "Real":
+                    ET.SubElement(p, _q("ssv:Real"), {"value": _num(value)})
+                elif typ == "Boolean":
+                    ET.SubElement(p, _q("ssv:Boolean"),
+                                  {"value": "true" if value else "false"})
+                else:
+                    ET.SubElement(p, _q("ssv:Integer"), {"value": str(int(value))})
+    if net.connections:
+        cons = ET.SubElement(system, _q("ssd:Connections"))
+        for c in net.connections:
+            si, sv = c.src.split(".", 1)
+            di, dv = c.dst.split(".", 1)
+            ET.SubElement(cons, _q("ssd:Connection"), {
+                "startElement": si, "startConnector": sv,
+                "endElement": di, "endConnector": dv})
+    if net.formation is not None:
+        ann = ET.SubElement(ET.SubElement(system, _q("ssd:Annotations")),
+                            _q("ssc:Annotation"), {"type": FC_TYPE})
+        f = ET.SubElement(ann, _q("fc:Formation"),
+                          {"reference": net.formation.reference,
+                           "leader": net.formation.leader})
+        for follower, leader in net.formation.followers.items():
+            ET.SubElement(f, _q("fc:Follower"), {"name": follower, "leader": leader})
+    e = net.experiment
+    exp = ET.SubElement(root, _q("ssd:DefaultExperiment"),
+                        {"startTime": _num(e.start), "stopTime": _num(e.stop)})
+    ann = ET.SubElement(ET.SubElement(exp, _q("ssd:Annotations")), _q("ssc:Annotation"),
+                        {"type": OSP_TYPE})
+    ET.SubElement(ET.SubElement(ann, _q("osp:Algorithm")), _q("osp:FixedStepAlgorithm"),
+                  {"baseStepSize": _num(e.step)})
+    return root
+
+
+# -- reading ---------------------------------------------------------------------------
+def split_member(fmu: str) -> Optional[Tuple[Path, str]]:
+    """``"net.ssp!resources/X.fmu"`` -> ``(Path("net.ssp"), "resources/X.fmu")``."""
+    if SSP_MEMBER_SEP not in fmu:
+        return None
+    archive, member = fmu.rsplit(SSP_MEMBER_SEP, 1)
+    if not archive.lower().endswith(".ssp"):
+        return None
+    return Path(archive), member
+
+
+def _check_member_name(member: str, where: str) -> str:
+    p = PurePosixPath(member.replace("\\", "/"))
+    if (not member or p.is_absolute() or ".." in p.parts or ":" in member
+            or member.startswith(("/", "\\"))):
+        raise NetworkError(f"{where}: {member!r} is not a path inside the archive; "
+                           "an SSP refers to its FMUs as resources/NAME.fmu")
+    return str(p)
+
+
+def read_member(archive: Path, member: str, limit: int, where: str) -> bytes:
+    """One member of a zip, refusing a member that unpacks beyond ``limit`` bytes
+    (it is read in chunks, so a lying header does not help a zip bomb)."""
+    try:
+        with zipfile.ZipFile(archive) as z:
+            try:
+                info = z.getinfo(member)
+            except KeyError:
+                raise NetworkError(f"{where}: {archive} has no member {member!r}") from None
+            if info.file_size > limit:
+                raise NetworkError(f"{where}: {archive}!{member} unpacks to "
+                                   f"{info.file_size} bytes, over the {limit} byte limit; "
+                                   "refusing it")
+            chunks, total = [], 0
+            try:
+                with z.open(info) as fh:
+                    while True:
+                        chunk = fh.read(1 << 20)
+                        if not chunk:
+                            break
+                        total += len(chunk)
+                        if total > limit:
+                            raise NetworkError(f"{where}: {archive}!{member} unpacks to more "
+                                               f"than {limit} bytes; refusing it")
+                        chunks.append(chunk)
+            except (zipfile.BadZipFile, EOFError, zlib.error) as exc:
+                # zipfile stops at the declared size and then fails the CRC check: a
+                # member whose header lies about its size ends here
+                raise NetworkError(f"{where}: {archive}!{member} is corrupt ({exc}); "
+                                   "refusing it") from None
+            return b"".join(chunks)
+    except zipfile.BadZipFile:
+        raise NetworkError(f"{archive}: not a zip archive, so not an SSP file") from None
+    except OSError as exc:
+        raise NetworkError(f"{archive}: cannot read the SSP file ({exc})") from None
+
+
+def parse_xml(data: bytes, where: str) -> ET.Element:
+    """Parse untrusted XML: no DTD, no entities, no external references."""
+    import defusedxml
+    import defusedxml.ElementTree as DET
+    try:
+        return DET.fromstring(data, forbid_dtd=True)
+    except defusedxml.DefusedXmlException as exc:
+        raise NetworkError(f"{where}: refusing XML with a DTD or entities "
+                           f"({type(exc).__name__}); SSP and FMI files need neither") from None
+    except ET.ParseError as exc:
+        raise NetworkError(f"{where}: malformed XML: {exc}") from None
+
+
+def _attr(el: ET.Element, key: str, where: str) -> str:
+    value = el.get(key)
+    if value is None or not value.strip():
+        raise NetworkError(f"{where}: <{_local(el.tag)}> needs the attribute {key!r}")
+    return value
+
+
+def _local(tag) -> str:
+    return tag.split("}", 1)[-1] if isinstance(tag, str) else str(tag)
+
+
+def _float(text: str, where: str) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise NetworkError(f"{where}: {text!r} is not a number") from None
+
+
+def load_ssp(path: Path) -> Network:
+    """Read an SSP archive into a network whose blocks point into the archive."""
+    path = Path(path)
+    if not path.is_file():
+        raise NetworkError(f"{path}: no such SSP file")
+    data = read_member(path, SSD_NAME, MAX_XML_BYTES, str(path))
+    where = f"{path}!{SSD_NAME}"
+    root = parse_xml(data, where)
+    if root.tag != _q("ssd:SystemStructureDescription"):
+        raise NetworkError(f"{where}: the root element is <{_local(root.tag)}>, not an SSP 1.0 "
+                           "<ssd:SystemStructureDescription>")
+    system = root.find("ssd:System", NS)
+    if system is None:
+        raise NetworkError(f"{where}: no <ssd:System>")
+    net = Network(name=root.get("name") or system.get("name") or path.stem)
+    with zipfile.ZipFile(path) as z:
+        members = set(z.namelist())
+    elements = system.find("ssd:Elements", NS)
+    if elements is None or not len(elements):
+        raise NetworkError(f"{where}: the system has no components")
+    declared: Dict[str, Dict[str, str]] = {}
+    for el in elements:
+        tag = _local(el.tag)
+        if el.tag != _q("ssd:Component"):
+            raise NetworkError(f"{where}: <ssd:{tag}> inside ssd:Elements is not supported; "
+                               "flatten nested systems into one system of FMU components")
+        name = _attr(el, "name", where)
+        cwhere = f"{where}: component {name!r}"
+        typ = el.get("type", FMU_TYPE)
+        if typ != FMU_TYPE:
+            raise NetworkError(f"{cwhere}: type {typ!r} is not supported; only FMUs "
+                               f"({FMU_TYPE})")
+        source = _check_member_name(_attr(el, "source", cwhere), cwhere)
+        if source not in members:
+            raise NetworkError(f"{cwhere}: source {source!r} is not in the archive")
+        params = _parameters(el, name, cwhere, path)
+        net.add(name, f"{path}{SSP_MEMBER_SEP}{source}", **params)
+        declared[name] = {c.get("name"): c.get("kind")
+                          for c in el.findall("ssd:Connectors/ssd:Connector", NS)}
+    for n, c in enumerate(system.findall("ssd:Connections/ssd:Connection", NS), 1):
+        cw = f"{where}: connection {n}"
+        ends = []
+        for side in ("start", "end"):
+            element = c.get(f"{side}Element")
+            connector = _attr(c, f"{side}Connector", cw)
+            if element is None:
+                raise NetworkError(f"{cw}: connections to the system's own connectors are "
+                                   "not supported; connect components directly")
+            if element not in net.blocks:
+                raise NetworkError(f"{cw}: unknown component {element!r}")
+            if connector not in declared[element]:
+                raise NetworkError(f"{cw}: component {element!r} declares no connector "
+                                   f"{connector!r}")
+            ends.append(f"{element}.{connector}")
+        if c.find("ssc:LinearTransformation", NS) is not None or \
+                c.find("ssd:LinearTransformation", NS) is not None:
+            raise NetworkError(f"{cw} ({ends[0]} -> {ends[1]}): transformations on "
+                               "connections are not supported")
+        # SSP lets a connection run either way; we store it output -> input
+        if declared[ends[0].split(".")[0]].get(ends[0].split(".", 1)[1]) == "input":
+            ends.reverse()
+        net.connect(*ends)
+    net.formation = _formation(system, where)
+    net.experiment = _experiment(root, where)
+    net.check_structure()
+    net.source = path
+    return net
+
+
+def _parameters(el: ET.Element, comp: str, where: str, archive: Path) -> Dict[str, float]:
+    out: Dict[str, float] = {}
+    for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
+        sets = b.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
+        source = b.get("source")
+        if source is not None:
+            member = _check_member_name(source, where)
+            s = parse_xml(read_member(archive, member, MAX_XML_BYTES, where),
+                          f"{archive}!{member}")
+            if s.tag != _q("ssv:ParameterSet"):
+                raise NetworkError(f"{archive}!{member}: not an ssv:ParameterSet")
+            sets.append(s)
+        prefix = b.get("prefix", "")
+        for s in sets:
+            for p in s.findall("ssv:Parameters/ssv:Parameter", NS):
+                pname = prefix + _attr(p, "name", where)
+                if pname.startswith(comp + "."):   # fmpy's form: "i.d"
+                    pname = pname[len(comp) + 1:]
+                pw = f"{where}: parameter {pname!r}"
+                value = None
+                for typ in _TYPES:
+                    v = p.find(f"ssv:{typ}", NS)
+                    if v is None:
+                        continue
+                    text = _attr(v, "value", pw)
+                    if typ == "Boolean":
+                        if text not in ("true", "false", "1", "0"):
+                            raise NetworkError(f"{pw}: {text!r} is not a boolean")
+                        value = 1.0 if text in ("true", "1") else 0.0
+                    elif typ in ("Real", "Integer"):
+                        value = _float(text, pw)
+                    else:
+                        raise NetworkError(f"{pw}: {typ} parameters are not supported")
+                    break
+                if value is None:
+                    raise NetworkError(f"{pw}: no value (ssv:Real, ssv:Integer or "
+                                       "ssv:Boolean)")
+                out[pname] = value
+    return out
+
+
+def _formation(system: ET.Element, where: str) -> Optional[Formation]:
+    for ann in system.findall("ssd:Annotations/ssc:Annotation", NS):
+        if ann.get("type") != FC_TYPE:
+            continue
+        f = ann.find("fc:Formation", NS)
+        if f is None:
+            raise NetworkError(f"{where}: annotation {FC_TYPE} without <fc:Formation>")
+        followers = {_attr(x, "name", where): _attr(x, "leader", where)
+                     for x in f.findall("fc:Follower", NS)}
+        return Formation(f.get("reference", "reference"), f.get("leader", "i"), followers)
+    return None
+
+
+def _experiment(root: ET.Element, where: str) -> Experiment:
+    e = Experiment()
+    de = root.find("ssd:DefaultExperiment", NS)
+    step = None
+    if de is not None:
+        if de.get("startTime") is not None:
+            e.start = _float(de.get("startTime"), f"{where}: startTime")
+        if de.get("stopTime") is not None:
+            e.stop = _float(de.get("stopTime"), f"{where}: stopTime")
+        for ann in de.findall("ssd:Annotations/ssc:Annotation", NS):
+            if ann.get("type") == OSP_TYPE:
+                algo = ann.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
+                if algo is not None:
+                    step = _float(_attr(algo, "baseStepSize", where),
+                                  f"{where}: baseStepSize")
+    if step is None:
+        log.warning("%s: no osp:FixedStepAlgorithm step; using %s s (change it with "
+                    "--step)", where, e.step)
+    else:
+        e.step = step
+    return e
+
+
+# -- fmpy ------------------------------------------------------------------------------
+class _DotName(str):
+    """A parameter name that fmpy's ``set_parameters`` matches only at a dot boundary.
+
+    fmpy 0.3.32 tests ``name.startswith(component)``, so component ``i`` would take
+    ``i_ctrl.k1`` and fail on a variable ``ctrl.k1``."""
+
+    def startswith(self, prefix, *args):  # noqa: D401 - str API
+        if isinstance(prefix, str) and not args:
+            return str.startswith(self, prefix + ".")
+        return str.startswith(self, prefix, *args)
+
+
+def fmpy_parameter_set(net: Network):
+    """The parameters of ``net`` as the one set fmpy's ``simulate_ssp`` applies, with
+    names ``component.parameter``."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+    pset = ParameterSet(name="formation-cosim")
+    for name, b in net.blocks.items():
+        for pname, value in b.parameters.items():
+            p = Parameter(name=_DotName(f"{name}.{pname}"))
+            p.type, p.value = "Real", value
+            pset.parameters.append(p)
+    return pset
