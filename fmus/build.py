@@ -21,7 +21,7 @@ from pythonfmu.builder import FmuBuilder
 
 from . import SLAVES
 
-__all__ = ["PROJECT_ROOT", "DEFAULT_OUT", "build_fmus", "bundled_sources"]
+__all__ = ["PROJECT_ROOT", "DEFAULT_OUT", "build_fmus", "build_script", "bundled_sources"]
 
 log = logging.getLogger(__name__)
 
@@ -80,18 +80,27 @@ def build_fmus(out_dir: Optional[Path] = None, names: Optional[Iterable[str]] = 
 
 
 def _build_one(name: str, sources: List[Path], target: Path) -> None:
-    module = SLAVES[name]
+    build_script(PROJECT_ROOT / "fmus" / f"{SLAVES[name]}.py", target, sources)
+
+
+def build_script(script: Path, target: Path, sources: Optional[List[Path]] = None) -> Path:
+    """Build the slave module ``script`` into the FMU ``target``, bundling the project's
+    packages (``blocks``, ``plant``, ``controllers``, ``fmus``). The tests build their
+    faulty FMUs with it."""
+    script = Path(script)
+    module = script.stem
+    sources = bundled_sources() if sources is None else sources
     with tempfile.TemporaryDirectory(prefix="fcosim_build_") as tmp:
         stage = Path(tmp)
         for f in sources:
             dest = stage / f.relative_to(PROJECT_ROOT)
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(f, dest)
-        script = stage / f"{module}.py"
-        shutil.copy2(PROJECT_ROOT / "fmus" / f"{module}.py", script)
-        partial = target.with_name(f".{name}.partial.fmu")   # renamed when complete
+        staged = stage / script.name
+        shutil.copy2(script, staged)
+        partial = target.with_name(f".{target.stem}.partial.fmu")   # renamed when complete
         try:
-            FmuBuilder.build_FMU(script, dest=partial,
+            FmuBuilder.build_FMU(staged, dest=partial,
                                  project_files=[stage / p for p in _PACKAGES])
         finally:
             # pythonfmu imports the script as a top-level module; forget it so a later
@@ -100,3 +109,4 @@ def _build_one(name: str, sources: List[Path], target: Path) -> None:
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
         partial.replace(target)
+    return target

@@ -5,7 +5,14 @@ do. The CLI prints the message alone, without a traceback, and exits non-zero.
 """
 from __future__ import annotations
 
-__all__ = ["OrchestratorError", "NetworkError", "SimulationError", "OutputExistsError"]
+__all__ = ["OrchestratorError", "NetworkError", "SimulationError", "OutputExistsError",
+           "fmt_time"]
+
+
+def fmt_time(t: float) -> str:
+    """A time for a message: ``t_0 + k h`` without the rounding noise (``0.3``, not
+    ``0.30000000000000004``)."""
+    return repr(round(float(t), 12))
 
 
 class OrchestratorError(Exception):

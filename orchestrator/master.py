@@ -26,7 +26,7 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import NetworkError, OrchestratorError, SimulationError
+from .errors import NetworkError, OrchestratorError, SimulationError, fmt_time
 from .network import Network, split_ref
 from .units import FmuCache, FmuUnit, InProcessUnit, Interface, interface_of, resolve_fmu
 
@@ -299,6 +299,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
         late_buf[n] = (np.zeros(len(p.late_inputs[n])), np.array([c for _, c in p.late_inputs[n]], dtype=np.intp))
     started = time.perf_counter()
     k = -1
+    done = 0            # rows recorded completely; kept after a failure
     t = t0
     try:
         for n in p.names:
@@ -365,10 +366,10 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
             row = rows[k]
             row[0] = t
             row[1:] = y
+            done = k + 1
             if not np.isfinite(y).all():
                 bad = int(np.flatnonzero(~np.isfinite(y))[0])
-                result.rows = rows[:k + 1]
-                raise SimulationError(f"{p.columns[bad]} is {float(y[bad])!r} at t = {t!r} s "
+                raise SimulationError(f"{p.columns[bad]} is {float(y[bad])!r} at t = {fmt_time(t)} s "
                                       "(step k = %d): the run was stopped there" % k, result)
             if k == n_steps:
                 break
@@ -385,7 +386,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                     u.do_step(t, h)
                     if time.perf_counter() - t_call > step_timeout:
                         raise SimulationError(
-                            f"instance {u.name!r}: fmi2DoStep at t = {t!r} s took longer "
+                            f"instance {u.name!r}: fmi2DoStep at t = {fmt_time(t)} s took longer "
                             f"than the per-step limit of {step_timeout} s")
             if progress is not None and k % report_every == 0:
                 progress(k, n_steps)
@@ -393,24 +394,23 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
         result.steps = n_steps
     except SimulationError as exc:
         result.status, result.reason = "failed", str(exc)
-        if result.rows.shape[0] == 0 and k >= 0:
-            result.rows = rows[:k]
+        result.rows = rows[:done]
         result.steps = max(k, 0)
         result.wall_s = time.perf_counter() - started
         exc.result = result
         raise
     except KeyboardInterrupt:
-        result.rows = rows[:max(k, 0)]
-        result.status, result.reason = "failed", f"interrupted by the user at t = {t!r} s"
+        result.rows = rows[:done]
+        result.status, result.reason = "failed", f"interrupted by the user at t = {fmt_time(t)} s"
         result.steps = max(k, 0)
         result.wall_s = time.perf_counter() - started
         raise SimulationError(result.reason, result) from None
     except OrchestratorError:
         raise
     except Exception as exc:   # noqa: BLE001 - a block's own failure, made readable
-        result.rows = rows[:max(k, 0)]
+        result.rows = rows[:done]
         result.status = "failed"
-        result.reason = f"at t = {t!r} s: {type(exc).__name__}: {exc}"
+        result.reason = f"at t = {fmt_time(t)} s: {type(exc).__name__}: {exc}"
         result.steps = max(k, 0)
         result.wall_s = time.perf_counter() - started
         raise SimulationError(result.reason, result) from None
@@ -438,4 +438,4 @@ def _propagate(p: Plan, units, setters, y, t, static_done=False, tol=1e-12, max_
                 break
         else:
             raise SimulationError(f"algebraic loop {', '.join(group)}: fixed-point iteration "
-                                  f"did not converge in {max_iter} sweeps at t = {t!r} s")
+                                  f"did not converge in {max_iter} sweeps at t = {fmt_time(t)} s")

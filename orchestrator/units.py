@@ -21,7 +21,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import NetworkError, SimulationError
+from .errors import NetworkError, SimulationError, fmt_time
 
 __all__ = ["Interface", "FmuUnit", "InProcessUnit", "BUILTIN_BLOCKS", "interface_of",
            "resolve_fmu", "FmuCache", "FmiCallError"]
@@ -263,7 +263,7 @@ class FmuUnit:
         if status == 4:
             self.fatal = True
         reason = self._logger.last_problem(self.name)
-        when = "" if t is None else f" at t = {t!r} s"
+        when = "" if t is None else f" at t = {fmt_time(t)} s"
         raise FmiCallError(f"instance {self.name!r} ({self.path.name}): {call} returned "
                            f"{label}{when}" + (f": {reason}" if reason else ""),
                            fatal=status == 4)
@@ -420,7 +420,7 @@ class InProcessUnit:
         try:
             self.block.step(t, h)
         except Exception as exc:
-            raise FmiCallError(f"instance {self.name!r}: step at t = {t!r} s failed: {exc!r}",
+            raise FmiCallError(f"instance {self.name!r}: step at t = {fmt_time(t)} s failed: {exc!r}",
                                fatal=False) from None
 
     def close(self) -> None:

@@ -29,3 +29,12 @@ def fmu_paths():
     """The five FMUs, built once per session (an unchanged source is not rebuilt)."""
     from fmus.build import build_fmus
     return build_fmus()
+
+
+@pytest.fixture(scope="session")
+def faulty_fmu(tmp_path_factory):
+    """``tests/fmus/faulty.py`` built into an FMU that fails on request."""
+    from pathlib import Path
+    from fmus.build import build_script
+    target = tmp_path_factory.mktemp("faulty") / "Faulty.fmu"
+    return build_script(Path(__file__).parent / "fmus" / "faulty.py", target)
