@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import ast
 import ctypes
-import re
 import logging
 import math
+import re
 import shutil
 import tempfile
 import zipfile
+import zlib
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -123,6 +125,13 @@ class FmuCache:
         path = Path(path).resolve()
         if path not in self._md:
             from fmpy import read_model_description
+            from .ssp import parse_xml, read_member
+            # fmpy parses with lxml, which expands entities: refuse a DTD first
+            where = f"{path}"
+            if not zipfile.is_zipfile(path):
+                raise NetworkError(f"{path}: not a zip archive, so not an FMU")
+            parse_xml(read_member(path, "modelDescription.xml", MAX_XML_BYTES, where),
+                      f"{path}!modelDescription.xml")
             try:
                 self._md[path] = read_model_description(str(path), validate=False)
             except Exception as exc:   # fmpy raises several types for bad archives
@@ -133,11 +142,16 @@ class FmuCache:
         path = Path(path).resolve()
         if path not in self._dir:
             target = self.root / f"{len(self._dir)}_{path.stem}"
+            if not zipfile.is_zipfile(path):
+                raise NetworkError(f"{path}: not a zip archive, so not an FMU")
             try:
                 with zipfile.ZipFile(path) as z:
                     _safe_extract(z, target, path)
-            except zipfile.BadZipFile:
-                raise NetworkError(f"{path}: not a zip archive, so not an FMU") from None
+            except (zipfile.BadZipFile, EOFError, zlib.error) as exc:
+                # zipfile stops at a member's declared size and fails its CRC check:
+                # a member that lies about its size ends here
+                shutil.rmtree(target, ignore_errors=True)
+                raise NetworkError(f"{path}: corrupt archive ({exc}); refusing it") from None
             self._dir[path] = target
         return self._dir[path]
 
@@ -158,6 +172,8 @@ class FmuCache:
 
 
 MAX_MEMBER_BYTES = 512 * 1024 * 1024
+MAX_TOTAL_BYTES = 2 * 1024 * 1024 * 1024
+MAX_XML_BYTES = 64 * 1024 * 1024
 
 
 def _safe_extract(z: zipfile.ZipFile, target: Path, source: Path) -> None:
@@ -176,6 +192,10 @@ def _safe_extract(z: zipfile.ZipFile, target: Path, source: Path) -> None:
         if info.file_size > MAX_MEMBER_BYTES:
             raise NetworkError(f"{source}: member {name!r} unpacks to {info.file_size} "
                                f"bytes, over the {MAX_MEMBER_BYTES} byte limit; refusing")
+    total = sum(i.file_size for i in z.infolist())
+    if total > MAX_TOTAL_BYTES:
+        raise NetworkError(f"{source}: unpacks to {total} bytes in all, over the "
+                           f"{MAX_TOTAL_BYTES} byte limit; refusing")
     z.extractall(root)
 
 
@@ -328,6 +348,19 @@ class FmuUnit:
         self._step = self._fn["fmi2DoStep"]
         self._comp = self.fmu.component
 
+    def hot(self):
+        """The master's hot calls ``(set, get, step)``, each returning the FMI status
+        without a Python frame of ours in between (``set`` is None without inputs):
+        ``set()``, ``get()``, ``step(t, h, 1)``. A status above warning goes to
+        ``fail``."""
+        set_ = (partial(self._set, self._comp, self._in_vr, self._n_in, self._u_ptr)
+                if self._n_in else None)
+        return (set_, partial(self._get, self._comp, self._out_vr, self._n_out, self._y_ptr),
+                partial(self._step, self._comp))
+
+    def fail(self, call: str, status: int, t: float) -> None:
+        self._check(call, status, t)
+
     def set_inputs(self, t: float) -> None:
         status = self._set(self._comp, self._in_vr, self._n_in, self._u_ptr)
         if status > 1:
@@ -396,6 +429,7 @@ class InProcessUnit:
     def bind(self, input_names, output_names, u, y) -> None:
         self._u = u
         self._y = y
+        self._yc = (ctypes.c_double * len(y)).from_buffer(y)
         self._in_names = list(input_names)
         idx = [self.interface.outputs[n] for n in output_names]
         self._all = idx == list(range(len(self.cls.OUTPUTS)))
@@ -409,19 +443,30 @@ class InProcessUnit:
             block._cache = None
         self.set_inputs = set_inputs
 
-    def get_outputs(self, t: float) -> None:
+    def get_outputs(self, t: float) -> int:
         out = self.block.outputs()
         if self._all:
-            self._y[:] = out
+            self._yc[:] = out
         else:
-            self._y[:] = [out[k] for k in self._out_idx]
+            self._yc[:] = [out[k] for k in self._out_idx]
+        return 0
 
-    def do_step(self, t: float, h: float) -> None:
+    def do_step(self, t: float, h: float, _flag: int = 1) -> int:
         try:
             self.block.step(t, h)
         except Exception as exc:
-            raise FmiCallError(f"instance {self.name!r}: step at t = {fmt_time(t)} s failed: {exc!r}",
-                               fatal=False) from None
+            raise FmiCallError(f"instance {self.name!r}: step at t = {fmt_time(t)} s failed: "
+                               f"{exc!r}", fatal=False) from None
+        return 0
+
+    def hot(self):
+        """Same contract as ``FmuUnit.hot``; the status is always 0 (a block's failure
+        raises)."""
+        set_ = (lambda f=self.set_inputs: f(0.0) or 0) if self._in_names else None
+        return set_, partial(self.get_outputs, 0.0), self.do_step
+
+    def fail(self, call: str, status: int, t: float) -> None:   # pragma: no cover
+        raise FmiCallError(f"instance {self.name!r}: {call} returned {status}", fatal=False)
 
     def close(self) -> None:
         pass
