@@ -53,6 +53,16 @@ def split_ref(ref: str, where: str) -> Tuple[str, str]:
     return inst, var
 
 
+def _number(value, where: str) -> float:
+    """A TOML number as a float; refuse booleans, text and integers beyond a double."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise NetworkError(f"{where} = {value!r} is not a number")
+    try:
+        return float(value)
+    except OverflowError:
+        raise NetworkError(f"{where} = {value} is too large for a double") from None
+
+
 @dataclass
 class BlockSpec:
     name: str
@@ -172,9 +182,7 @@ class Network:
         if not isinstance(exp, dict) or set(exp) - {"start", "stop", "step"}:
             raise NetworkError(f"{where}: [experiment] takes start, stop and step only")
         for key, value in exp.items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise NetworkError(f"{where}: experiment.{key} = {value!r} is not a number")
-            setattr(net.experiment, key, float(value))
+            setattr(net.experiment, key, _number(value, f"{where}: experiment.{key}"))
         blocks = data.get("blocks", {})
         if not isinstance(blocks, dict) or not blocks:
             raise NetworkError(f"{where}: [blocks] must hold at least one block")
@@ -186,10 +194,8 @@ class Network:
             params = spec.get("parameters", {})
             if not isinstance(params, dict):
                 raise NetworkError(f"{where}: blocks.{name}.parameters must be a table")
-            for k, v in params.items():
-                if isinstance(v, bool) or not isinstance(v, (int, float)):
-                    raise NetworkError(f"{where}: {name}.{k} = {v!r} is not a number")
-            net.add(name, spec["fmu"], **{k: float(v) for k, v in params.items()})
+            net.add(name, spec["fmu"], **{
+                str(k): _number(v, f"{where}: {name}.{k}") for k, v in params.items()})
         conns = data.get("connections", [])
         if not isinstance(conns, list):
             raise NetworkError(f"{where}: connections must be an array of tables")
