@@ -15,7 +15,7 @@ from typing import List, Optional
 
 from .errors import NetworkError, OrchestratorError, SimulationError
 
-__all__ = ["main", "load_network", "parse_set", "parse_swap"]
+__all__ = ["main", "load_network", "parse_set", "parse_swap", "parse_limit"]
 
 log = logging.getLogger("formation_cosim")
 
@@ -36,6 +36,23 @@ def parse_set(text: str):
     if not inst or not param:
         raise NetworkError(f"--set {text!r}: expected INSTANCE.PARAM=VALUE")
     return inst, param, number
+
+
+def parse_limit(text: str):
+    """``INSTANCE.OUTPUT=BOUND`` -> ``("instance.output", bound > 0)``."""
+    if not isinstance(text, str) or text.count("=") != 1:
+        raise NetworkError(f"--limit {text!r}: expected INSTANCE.OUTPUT=BOUND, for example "
+                           "j_ctrl.e_L=2.0")
+    ref, value = (x.strip() for x in text.split("="))
+    from .network import split_ref
+    inst, var = split_ref(ref, f"--limit {text!r}")
+    try:
+        bound = float(value)
+    except ValueError:
+        raise NetworkError(f"--limit {text!r}: {value!r} is not a number") from None
+    if not (bound > 0 and bound != float("inf")):
+        raise NetworkError(f"--limit {text!r}: the bound must be a positive finite number")
+    return f"{inst}.{var}", bound
 
 
 def parse_swap(text: str):
@@ -125,7 +142,9 @@ def cmd_run(args) -> int:
     try:
         result = simulate(net, backend=args.backend, fmu_dir=args.fmu_dir,
                           algebraic_loops=args.algebraic_loops, progress=update,
-                          step_timeout=args.step_timeout, stepping=args.stepping)
+                          step_timeout=args.step_timeout, stepping=args.stepping,
+                          limits=dict(parse_limit(x) for x in args.limit or []),
+                          on_limit=args.on_limit)
     except SimulationError as exc:
         close()
         if exc.result is not None:
@@ -139,6 +158,8 @@ def cmd_run(args) -> int:
     s = summary(result, net)
     write_summary(s, out / "summary.json")
     print(f"{net.name}: {result.steps} steps in {result.wall_s:.2f} s ({args.backend}) -> {out}")
+    for flag in s.get("flags", []):
+        print(f"  flagged: {flag}")
     if "rms" in s:
         for f, v in s["rms"].items():
             print(f"  rms {f}: L {v['L']:.4f} m, Psi {v['Psi']:.4f} rad")
@@ -272,6 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="zero-delay: MATH.md 6 (default). jacobi: step all, then transfer "
                         "values, as libcosim does; jacobi-zero-start: as fmpy's "
                         "simulate_ssp does (inputs 0.0 in the first step). For comparisons")
+    r.add_argument("--limit", action="append", metavar="INSTANCE.OUTPUT=BOUND",
+                   help="stop (or flag) when |output| exceeds BOUND, e.g. j_ctrl.e_L=2 "
+                        "(repeatable; each follower's e_L is bound by 10 m by default)")
+    r.add_argument("--on-limit", choices=["stop", "flag"], default="stop",
+                   help="a bound passed or the b = 0 guard lifted: stop the run there "
+                        "(default) or record it in summary.json's flags and go on")
     r.add_argument("--step-timeout", type=float, default=None,
                    help="per-step wall-clock limit of one FMU [s] (default: none)")
     r.set_defaults(func=cmd_run)

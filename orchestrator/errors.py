@@ -6,6 +6,7 @@ do. The CLI prints the message alone, without a traceback, and exits non-zero.
 from __future__ import annotations
 
 __all__ = ["OrchestratorError", "NetworkError", "SimulationError", "OutputExistsError",
+           "RunInterrupted",
            "fmt_time"]
 
 
@@ -37,3 +38,9 @@ class SimulationError(OrchestratorError, RuntimeError):
     def __init__(self, message: str, result=None) -> None:
         super().__init__(message)
         self.result = result
+
+
+class RunInterrupted(SimulationError):
+    """The user pressed Ctrl-C; ``result`` holds the rows up to that step."""
+
+    exit_code = 130

@@ -19,6 +19,8 @@ from __future__ import annotations
 
 import logging
 import math
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,7 +28,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from .errors import NetworkError, OrchestratorError, SimulationError, fmt_time
+from .errors import (NetworkError, OrchestratorError, RunInterrupted, SimulationError,
+                     fmt_time)
 from .network import Network, split_ref
 from .units import FmuCache, FmuUnit, InProcessUnit, Interface, interface_of, resolve_fmu
 
@@ -224,6 +227,7 @@ class RunResult:
     wall_s: float = 0.0
     backend: str = "fmu"
     stepping: str = "zero-delay"
+    calls_per_step: int = 0
     plan: Optional[Plan] = None
     warnings: List[str] = field(default_factory=list)
 
@@ -242,16 +246,25 @@ class RunResult:
 
 def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
              algebraic_loops: str = "refuse", progress: Optional[Callable] = None,
-             step_timeout: Optional[float] = None, stepping: str = "zero-delay") -> RunResult:
+             step_timeout: Optional[float] = None, stepping: str = "zero-delay",
+             limits: Optional[Dict[str, float]] = None, on_limit: str = "stop") -> RunResult:
     """Run ``net``; raise ``SimulationError`` (with ``.result``) on a failure mid-run.
 
     ``stepping="jacobi"`` steps every unit first and transfers values afterwards, as
     libcosim and fmpy's ``simulate_ssp`` do (one step of delay per feed-through hop).
-    It exists to compare with them; the product is ``"zero-delay"`` (MATH.md 6)."""
+    It exists to compare with them; the product is ``"zero-delay"`` (MATH.md 6).
+
+    ``limits`` maps a column (``"j_ctrl.e_L"``) to a bound on its absolute value; by
+    default each follower's ``e_L`` is bound by ``DIVERGENCE_BOUND``. A value past its
+    bound, and a controller's singularity guard (``guard_hits`` rising: ``|b| <
+    b_min``), either stop the run at that row (``on_limit="stop"``) or are recorded in
+    ``RunResult.warnings`` (``"flag"``). A NaN or infinite value always stops it."""
     if backend not in ("fmu", "inprocess"):
         raise NetworkError(f"unknown backend {backend!r}: use fmu or inprocess")
     if stepping not in STEPPINGS:
         raise NetworkError(f"unknown stepping {stepping!r}: use {' or '.join(STEPPINGS)}")
+    if on_limit not in ("stop", "flag"):
+        raise NetworkError(f"on_limit = {on_limit!r}: use stop or flag")
     n_steps = net.experiment.steps()
     cache = FmuCache()
     units: Dict[str, object] = {}
@@ -266,7 +279,8 @@ def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
                                       cache)
             else:
                 units[name] = InProcessUnit(name, b.fmu)
-        return _run(net, p, units, n_steps, backend, progress, step_timeout, stepping)
+        watch = _watches(net, p, limits, on_limit)
+        return _run(net, p, units, n_steps, backend, progress, step_timeout, stepping, watch)
     finally:
         problems = []
         for name, unit in units.items():
@@ -284,8 +298,43 @@ def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
 STEPPINGS = ("zero-delay", "jacobi", "jacobi-zero-start")
 
 
+@dataclass
+class Watch:
+    """What the row checks look for besides NaN: bounds and singularity guards."""
+
+    bounds: List[Tuple[int, float, str]] = field(default_factory=list)   # column, bound
+    guards: List[int] = field(default_factory=list)                      # guard_hits cols
+    stop: bool = True
+    flagged: set = field(default_factory=set)
+
+
+#: default bound on each follower's |e_L| [m]: a follower farther off has diverged
+DIVERGENCE_BOUND = 10.0
+
+
+def _watches(net: Network, p: Plan, limits, on_limit: str) -> Watch:
+    w = Watch(stop=on_limit == "stop")
+    bounds: Dict[str, float] = {}
+    if net.formation is not None:
+        for f in net.formation.followers:
+            col = f"{f}_ctrl.e_L"
+            if col in p.columns:
+                bounds[col] = DIVERGENCE_BOUND
+    for col, bound in (limits or {}).items():
+        if col not in p.columns:
+            raise NetworkError(f"--limit {col}={bound}: no output {col!r} in the network; "
+                               "use INSTANCE.OUTPUT, for example j_ctrl.e_L")
+        if not (isinstance(bound, (int, float)) and bound > 0 and math.isfinite(bound)):
+            raise NetworkError(f"--limit {col}={bound}: the bound must be a positive number")
+        bounds[col] = float(bound)
+    w.bounds = [(p.columns.index(c), b, c) for c, b in bounds.items()]
+    w.guards = [k for k, c in enumerate(p.columns) if c.endswith(".guard_hits")]
+    return w
+
+
 def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
-         stepping="zero-delay") -> RunResult:
+         stepping="zero-delay", watch: Optional[Watch] = None) -> RunResult:
+    watch = watch or Watch()
     exp = net.experiment
     t0, h = exp.start, exp.step
     ncol = len(p.columns)
@@ -300,7 +349,19 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
     started = time.perf_counter()
     k = -1
     done = 0            # rows recorded completely; kept after a failure
+    checked = 0         # rows checked for non-finite values
     t = t0
+    # Ctrl-C: a KeyboardInterrupt raised inside an FMU's own Python code would come back
+    # as fmi2Fatal from that FMU; a flag checked once per step stops the run cleanly.
+    interrupted = False
+
+    def on_sigint(signum, frame):
+        nonlocal interrupted
+        interrupted = True
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         for n in p.names:
             units[n].instantiate(t0, exp.stop)
@@ -349,62 +410,107 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                               y[o0:o0 + len(p.outputs[n])])
                 if both:
                     late.append((units[n], True) + buf)
+        # The hot loop works on prebuilt call lists: each FMI call is a partial of
+        # fmpy's raw function on preallocated arrays, each gather a ctypes copy.
+        hot = {n: units[n].hot() for n in p.names}
+        static_calls = [(hot[u.name][1], u) for u in static]
+        ft_calls = [(_gatherer(y, buf, idx) if has else None, hot[u.name][0], hot[u.name][1], u)
+                    for g in ft_groups for u, has, buf, idx in g]
+        late_calls = [(_gatherer(y, buf, idx), hot[u.name][0], u, buf)
+                      for u, _, buf, idx in late]
+        step_calls = [(hot[u.name][2], u) for u in all_units]
+        # fmi2GetReal + fmi2SetReal + fmi2DoStep calls per step (without loops' sweeps)
+        result.calls_per_step = (len(static_calls) + len(ft_calls)
+                                 + sum(1 for x in ft_calls if x[1] is not None)
+                                 + len(late_calls) + len(step_calls))
+        check_every = 64
+        checked = 0
         for k in range(n_steps + 1):
             t = t0 + k * h
             if not (jacobi and k == 0):      # Jacobi: y at t0 is the initialization's
-                for u in static:
-                    u.get_outputs(t)
+                for get, u in static_calls:
+                    status = get()
+                    if status > 1:
+                        u.fail("fmi2GetReal", status, t)
             if loops:
                 _propagate(p, units, setters, y, t, static_done=True)
             else:
-                for group in ft_groups:
-                    for unit, has_inputs, buf, idx in group:
-                        if has_inputs:
-                            np.take(y, idx, out=buf)
-                            unit.set_inputs(t)
-                        unit.get_outputs(t)
+                for gather, set_, get, u in ft_calls:
+                    if set_ is not None:
+                        gather()
+                        status = set_()
+                        if status > 1:
+                            u.fail("fmi2SetReal", status, t)
+                    status = get()
+                    if status > 1:
+                        u.fail("fmi2GetReal", status, t)
             row = rows[k]
             row[0] = t
             row[1:] = y
             done = k + 1
-            if not np.isfinite(y).all():
-                bad = int(np.flatnonzero(~np.isfinite(y))[0])
-                raise SimulationError(f"{p.columns[bad]} is {float(y[bad])!r} at t = {fmt_time(t)} s "
-                                      "(step k = %d): the run was stopped there" % k, result)
+            if k - checked >= check_every or k == n_steps:
+                # non-finite values, checked in blocks of rows: reported at the first
+                # row where one appears, and the rows after it are dropped
+                _check_finite(rows, checked, done, p, result)
+                _check_watch(rows, checked, done, watch, result)
+                checked = done
             if k == n_steps:
                 break
-            src = zeros if zeros is not None and k == 0 else y
-            for unit, _, buf, idx in late:
-                np.take(src, idx, out=buf)
-                unit.set_inputs(t)
-            if step_timeout is None:
-                for u in all_units:
-                    u.do_step(t, h)
+            if zeros is not None and k == 0:       # fmpy: every input 0.0 at first
+                for _, set_, u, buf in late_calls:
+                    buf.fill(0.0)
+                    status = set_()
+                    if status > 1:
+                        u.fail("fmi2SetReal", status, t)
             else:
-                for u in all_units:
+                for gather, set_, u, _ in late_calls:
+                    gather()
+                    status = set_()
+                    if status > 1:
+                        u.fail("fmi2SetReal", status, t)
+            if step_timeout is None:
+                for step, u in step_calls:
+                    status = step(t, h, 1)
+                    if status > 1:
+                        u.fail("fmi2DoStep", status, t)
+            else:
+                for step, u in step_calls:
                     t_call = time.perf_counter()
-                    u.do_step(t, h)
+                    status = step(t, h, 1)
+                    if status > 1:
+                        u.fail("fmi2DoStep", status, t)
                     if time.perf_counter() - t_call > step_timeout:
                         raise SimulationError(
-                            f"instance {u.name!r}: fmi2DoStep at t = {fmt_time(t)} s took longer "
-                            f"than the per-step limit of {step_timeout} s")
+                            f"instance {u.name!r}: fmi2DoStep at t = {fmt_time(t)} s took "
+                            f"longer than the per-step limit of {step_timeout} s")
+            if interrupted:
+                raise KeyboardInterrupt
             if progress is not None and k % report_every == 0:
                 progress(k, n_steps)
         result.rows = rows[:n_steps + 1]
         result.steps = n_steps
     except SimulationError as exc:
+        if not getattr(exc, "non_finite", False):
+            try:   # a NaN fed to a unit may be what made it fail: report the NaN
+                _check_finite(rows, checked, done, p, result)
+            except SimulationError as nan_exc:
+                nan_exc.args = (f"{nan_exc.args[0]}; then {exc}",)
+                exc = nan_exc
+        done = min(done, getattr(exc, "rows_kept", done))
         result.status, result.reason = "failed", str(exc)
         result.rows = rows[:done]
         result.steps = max(k, 0)
         result.wall_s = time.perf_counter() - started
         exc.result = result
-        raise
+        raise exc
     except KeyboardInterrupt:
         result.rows = rows[:done]
-        result.status, result.reason = "failed", f"interrupted by the user at t = {fmt_time(t)} s"
+        result.status = "failed"
+        result.reason = (f"interrupted by the user at t = {fmt_time(t)} s; the {done} rows "
+                         "computed until then are kept")
         result.steps = max(k, 0)
         result.wall_s = time.perf_counter() - started
-        raise SimulationError(result.reason, result) from None
+        raise RunInterrupted(result.reason, result) from None
     except OrchestratorError:
         raise
     except Exception as exc:   # noqa: BLE001 - a block's own failure, made readable
@@ -414,10 +520,95 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
         result.steps = max(k, 0)
         result.wall_s = time.perf_counter() - started
         raise SimulationError(result.reason, result) from None
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
     result.wall_s = time.perf_counter() - started
     if progress is not None:
         progress(n_steps, n_steps)
     return result
+
+
+def _gatherer(y: np.ndarray, buf: np.ndarray, idx: np.ndarray):
+    """A closure copying ``y[idx]`` into ``buf`` through ctypes views of both arrays:
+    about four times faster than ``np.take`` on the few values one unit takes."""
+    import ctypes
+    import operator
+    yc = (ctypes.c_double * len(y)).from_buffer(y)
+    bc = (ctypes.c_double * len(buf)).from_buffer(buf)
+    cols = [int(c) for c in idx]
+    if len(cols) == 1:
+        c = cols[0]
+
+        def gather():
+            bc[0] = yc[c]
+    else:
+        pick = operator.itemgetter(*cols)
+
+        def gather():
+            bc[:] = pick(yc)
+    return gather
+
+
+def _check_finite(rows: np.ndarray, start: int, stop: int, p: Plan, result) -> None:
+    """Raise naming the first non-finite value in ``rows[start:stop]``: its row, and of
+    its columns the one computed first (static units, then the feed-through order),
+    which is where it came from."""
+    block = rows[start:stop, 1:]
+    if np.isfinite(block).all():
+        return
+    r = start + int(np.flatnonzero(~np.isfinite(block).all(axis=1))[0])
+    bad = set(np.flatnonzero(~np.isfinite(rows[r, 1:])).tolist())
+    order = p.static_units + [n for g in p.ft_order for n in g]
+    rank = {n: i for i, n in enumerate(order)}
+    col = min(bad, key=lambda c: (rank.get(p.columns[c].split(".")[0], len(rank)), c))
+    t = rows[r, 0]
+    exc = SimulationError(f"{p.columns[col]} is {float(rows[r, 1 + col])!r} at "
+                          f"t = {fmt_time(t)} s (step k = {r}): the run was stopped there",
+                          result)
+    exc.non_finite = True
+    exc.rows_kept = r + 1
+    raise exc
+
+
+def _check_watch(rows: np.ndarray, start: int, stop: int, w: Watch, result) -> None:
+    """Bounds and guards in ``rows[start:stop]``: the earliest event stops the run (the
+    rows after it are dropped) or each watch's first event is flagged."""
+    if start >= stop or not (w.bounds or w.guards):
+        return
+    events = []
+    for col, bound, name in w.bounds:
+        over = np.flatnonzero(np.abs(rows[start:stop, 1 + col]) > bound)
+        if len(over):
+            r = start + int(over[0])
+            events.append((r, name, f"{name} = {rows[r, 1 + col]:.6g} is past its bound "
+                                    f"{bound:g} at t = {fmt_time(rows[r, 0])} s (step k = "
+                                    f"{r}): the follower has diverged"))
+    for col in w.guards:
+        name = result.columns[col]
+        prev = rows[start - 1, 1 + col] if start > 0 else 0.0
+        seg = rows[start:stop, 1 + col]
+        up = np.flatnonzero(np.diff(np.concatenate(([prev], seg))) > 0)
+        if len(up):
+            r = start + int(up[0])
+            inst = name.split(".")[0]
+            events.append((r, name, f"{inst}: |b| < b_min at t = {fmt_time(rows[r, 0])} s "
+                                    f"(step k = {r}): the b = 0 singularity guard lifted b "
+                                    "(MATH.md 4)"))
+    if not events:
+        return
+    events.sort()
+    if w.stop:
+        r, _, message = events[0]
+        exc = SimulationError(f"{message}; the run was stopped there (pass --on-limit "
+                              "flag to continue)", result)
+        exc.rows_kept = r + 1
+        raise exc
+    for r, name, message in events:
+        if name not in w.flagged:
+            w.flagged.add(name)
+            result.warnings.append(message)
+            log.warning("%s", message)
 
 
 def _propagate(p: Plan, units, setters, y, t, static_done=False, tol=1e-12, max_iter=100):

@@ -54,7 +54,8 @@ def summary(result: RunResult, net, t_settle: float = T_SETTLE) -> dict:
     s = {"network": net.name, "status": result.status, "reason": result.reason,
          "backend": result.backend, "stepping": result.stepping, "steps": result.steps, "rows": int(len(result.rows)),
          "wall_s": round(result.wall_s, 4),
-         "experiment": vars(net.experiment).copy(), "t_settle": t_settle}
+         "experiment": vars(net.experiment).copy(), "t_settle": t_settle,
+         "flags": list(result.warnings)}
     if net.formation is not None and len(result.rows):
         s.update(formation_metrics(result.column, net.formation, t_settle))
     return _clean(s)
