@@ -18,7 +18,7 @@ from controllers import DISTURBANCE_PRESETS, FOLLOWER_GAINS, LEADER_GAINS, sched
 from .errors import NetworkError
 from .network import Experiment, Formation, Network
 
-__all__ = ["Robot", "FormationSpec", "wedge", "build_network", "preset", "PRESETS",
+__all__ = ["Robot", "FormationSpec", "wedge", "tree", "build_network", "preset", "PRESETS",
            "CONTROLLERS", "swap", "ctrl_name"]
 
 log = logging.getLogger(__name__)
@@ -61,6 +61,24 @@ def wedge() -> List[Robot]:
         Robot("k", (-1.0, -1.0, 0.0), "i", 1.0, 1.25 * math.pi),
         Robot("l", (-2.0, -1.9, 0.0), "k", 1.0, 1.25 * math.pi),
     ]
+
+
+def tree(n: int, L_d: float = 1.0) -> List[Robot]:
+    """A binary leader-follower tree of ``n`` robots for scaling studies: ``r0`` follows
+    the reference, ``r{m}`` follows ``r{(m-1)//2}``, the left child at bearing
+    ``0.75 pi`` and the right one at ``1.25 pi``, each starting at its reference point
+    (MATH.md eq. 7) behind the leader's start pose, so the errors start at zero."""
+    from controllers.geometry import reference_point
+    if n < 1:
+        raise NetworkError(f"tree: n = {n} robots; need at least 1")
+    d = Robot("r", (0, 0, 0)).d
+    robots = [Robot("r0", (0.0, -0.2, 0.3))]
+    for m in range(1, n):
+        leader = robots[(m - 1) // 2]
+        psi = 0.75 * math.pi if m % 2 else 1.25 * math.pi
+        x, y, th = reference_point(*leader.pose, d, L_d, psi)
+        robots.append(Robot(f"r{m}", (x, y, th), leader.name, L_d, psi))
+    return robots
 
 
 def _gains(fmu: str, role_gains: Dict[str, float]) -> Dict[str, float]:

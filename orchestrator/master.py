@@ -228,6 +228,7 @@ class RunResult:
     backend: str = "fmu"
     stepping: str = "zero-delay"
     calls_per_step: int = 0
+    loop_s: float = 0.0         # the stepping loop alone, without instantiation
     plan: Optional[Plan] = None
     warnings: List[str] = field(default_factory=list)
 
@@ -425,6 +426,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                                  + len(late_calls) + len(step_calls))
         check_every = 64
         checked = 0
+        loop_started = time.perf_counter()
         for k in range(n_steps + 1):
             t = t0 + k * h
             if not (jacobi and k == 0):      # Jacobi: y at t0 is the initialization's
@@ -489,6 +491,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                 progress(k, n_steps)
         result.rows = rows[:n_steps + 1]
         result.steps = n_steps
+        result.loop_s = time.perf_counter() - loop_started
     except SimulationError as exc:
         if not getattr(exc, "non_finite", False):
             try:   # a NaN fed to a unit may be what made it fail: report the NaN

@@ -21,29 +21,59 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-__all__ = ["run_libcosim", "run_fmpy_ssp", "run_in_child"]
+__all__ = ["run_libcosim", "run_libcosim_fmu", "run_fmpy_ssp", "run_in_child"]
 
 
 def run_libcosim(ssp: Path, stop: float) -> Tuple[List[str], np.ndarray, float]:
     """``(columns, rows, wall_s)``: every output of every component in the SSD's order,
     rows ``k = 1..N`` with ``time`` first. The step is the SSP's
     ``osp:FixedStepAlgorithm``."""
-    from libcosimpy._internal import libcosimc, wrap_function
-    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
     from .ssp import load_ssp
     net = load_ssp(ssp)
-    exp, order = net.experiment, list(net.blocks)
-    n_steps = int(round((stop - exp.start) / exp.step))
-    log_output_level(CosimLogLevel.ERROR)
+    n_steps = int(round((stop - net.experiment.start) / net.experiment.step))
+    _quiet_libcosim()
     started = time.perf_counter()
     ex = CosimExecution.from_ssp_file(str(ssp))
+    columns, rows = _libcosim_record(ex, list(net.blocks), n_steps, stop)
+    return columns, rows, time.perf_counter() - started
+
+
+def run_libcosim_fmu(fmu: Path, stop: float, step: float, name: str = "unit",
+                     start: Optional[Dict[str, float]] = None
+                     ) -> Tuple[List[str], np.ndarray, float]:
+    """One FMU alone in libcosim; ``start`` sets Real parameters and inputs before the
+    run (libcosim's initial values); rows ``k = 1..N``."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimSlave import CosimLocalSlave
+    n_steps = int(round(stop / step))
+    _quiet_libcosim()
+    started = time.perf_counter()
+    ex = CosimExecution.from_step_size(int(round(step * 1e9)))
+    index = ex.add_local_slave(CosimLocalSlave(fmu_path=str(Path(fmu).resolve()),
+                                               instance_name=name))
+    refs = {v.name.decode(): v.reference for v in ex.slave_variables(index)}
+    for var, value in (start or {}).items():
+        ex.real_initial_value(index, refs[var], float(value))
+    columns, rows = _libcosim_record(ex, [name], n_steps, stop)
+    return columns, rows, time.perf_counter() - started
+
+
+def _quiet_libcosim() -> None:
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    log_output_level(CosimLogLevel.ERROR)
+
+
+def _libcosim_record(ex, order: List[str], n_steps: int, stop: float):
+    """Observe every Real output with a time series, run to ``stop``, return
+    ``(columns, rows)`` for steps ``1..n_steps``."""
+    from libcosimpy._internal import libcosimc, wrap_function
+    from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
+    from libcosimpy.CosimObserver import CosimObserver
     observed: List[Tuple[int, int, str]] = []
     for info in sorted(ex.slave_infos(), key=lambda s: order.index(s.name.decode())):
         name = info.name.decode()
@@ -51,7 +81,7 @@ def run_libcosim(ssp: Path, stop: float) -> Tuple[List[str], np.ndarray, float]:
             if v.causality == CosimVariableCausality.OUTPUT.value and \
                     v.type == CosimVariableType.REAL.value:
                 observed.append((info.index, v.reference, f"{name}.{v.name.decode()}"))
-    ts = CosimObserver.create_time_series()
+    ts = CosimObserver.create_time_series(buffer_size=n_steps + 1)
     ex.add_observer(ts)
     for idx, vr, _ in observed:
         ts.start_time_series(idx, vr, CosimVariableType.REAL)
@@ -75,8 +105,7 @@ def run_libcosim(ssp: Path, stop: float) -> Tuple[List[str], np.ndarray, float]:
             data.append(np.array(times[:], dtype=float) * 1e-9)
         columns.append(col)
         data.append(np.array(vals[:]))
-    wall = time.perf_counter() - started
-    return columns, np.column_stack(data), wall
+    return columns, np.column_stack(data)
 
 
 def run_fmpy_ssp(ssp: Path, stop: float, step: float) -> Tuple[List[str], np.ndarray, float]:
@@ -108,12 +137,14 @@ def _outputs(net, name: str) -> List[str]:
 
 
 def run_in_child(peer: str, ssp: Path, stop: float, step: float, out: Path,
-                 timeout: float = 600.0) -> Dict:
+                 timeout: float = 600.0, start: Optional[Dict[str, float]] = None) -> Dict:
     """Run one peer in a fresh Python process; return its JSON report (wall time,
     peak memory) and leave the rows in ``out`` (``.npz``)."""
     import subprocess
     cmd = [sys.executable, "-m", "orchestrator.peers", peer, str(ssp), "--stop", repr(stop),
            "--step", repr(step), "--out", str(out)]
+    for k, v in (start or {}).items():
+        cmd += ["--start", f"{k}={v!r}"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     if proc.returncode != 0:
         raise RuntimeError(f"{peer} on {ssp} failed with exit code {proc.returncode}:\n"
@@ -125,14 +156,19 @@ def main(argv=None) -> int:
     import resource
     ap = argparse.ArgumentParser(prog="python -m orchestrator.peers",
                                  description="run an SSP in libcosim or fmpy's simulate_ssp")
-    ap.add_argument("peer", choices=["libcosim", "fmpy-ssp"])
-    ap.add_argument("ssp", type=Path)
+    ap.add_argument("peer", choices=["libcosim", "fmpy-ssp", "libcosim-fmu"])
+    ap.add_argument("ssp", type=Path, help="the .ssp (or the .fmu for libcosim-fmu)")
     ap.add_argument("--stop", type=float, required=True)
     ap.add_argument("--step", type=float, required=True)
     ap.add_argument("--out", type=Path, help="write columns and rows to this .npz")
+    ap.add_argument("--start", action="append", default=[], metavar="NAME=VALUE",
+                    help="libcosim-fmu: a Real parameter or input value (repeatable)")
     args = ap.parse_args(argv)
     if args.peer == "libcosim":
         columns, rows, wall = run_libcosim(args.ssp, args.stop)
+    elif args.peer == "libcosim-fmu":
+        start = dict((k, float(v)) for k, v in (x.split("=", 1) for x in args.start))
+        columns, rows, wall = run_libcosim_fmu(args.ssp, args.stop, args.step, start=start)
     else:
         columns, rows, wall = run_fmpy_ssp(args.ssp, args.stop, args.step)
     if args.out:

@@ -1,0 +1,423 @@
+"""Our master against its peers on the paper's 160 s wedge, the FMI floor, scaling and
+memory. One command, every run in a fresh process, runs interleaved, medians:
+
+    python benchmarks/bench.py                   # ~6 min on 2 cores
+    python benchmarks/bench.py --repeat 5 --json out.json --plot docs/scaling.png
+    python benchmarks/bench.py --quick           # 10 s runs: a smoke test of the script
+
+What it measures, all on the same FMUs, the same 5 ms step and the same recorded
+outputs (every output of every instance, 32,001 rows):
+
+* ``fmu``: our master, FMU backend (the product), whole ``simulate()`` call;
+* ``inprocess``: our master on the plain-Python blocks;
+* ``libcosim``: libcosim (libcosimpy) on our exported SSP, with a time-series observer
+  on every output;
+* ``fmpy-ssp``: fmpy's ``simulate_ssp`` on the same SSP (it records every connector);
+* ``floor``: fmpy's raw ``fmi2SetReal``/``fmi2GetReal``/``fmi2DoStep`` on an empty
+  pythonfmu slave, per call, and a raw loop with the wedge's call pattern;
+* ``empty-master``: our master on ten empty slaves wired with that call pattern: its
+  time over the raw loop's is the master's own overhead;
+* ``scaling``: binary leader-follower trees of 4, 16 and 64 robots (10, 34, 130 FMU
+  instances), time per step of the stepping loop (without instantiation) against
+  instances, with the least-squares slope;
+* ``memory``: peak RSS of 160 s and 1,600 s runs against the bytes of their rows.
+
+Targets checked and printed: master overhead <= 1.2 x floor; libcosim / fmu >= 2;
+fmpy-ssp / fmu >= 3; fmu / inprocess <= 3 (2 is the aim); time per step linear in the
+number of instances.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+# -- children: each prints one JSON line ------------------------------------------------
+def _peak_mib() -> float:
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def child_ours(args) -> dict:
+    from orchestrator.formation import FormationSpec, build_network, preset, tree
+    from orchestrator.master import simulate
+    if args.tree:
+        net = build_network(FormationSpec(tree(args.tree)), name=f"tree{args.tree}")
+    else:
+        net = preset("kinematic", "afsbsmc")
+    net.experiment.stop = args.stop
+    fmu_dir = ROOT / "fmus" / "build"
+    t = time.perf_counter()
+    r = simulate(net, backend=args.backend, fmu_dir=fmu_dir)
+    wall = time.perf_counter() - t
+    if args.save:
+        import numpy as np
+        np.savez(args.save, columns=np.array(["time"] + r.columns), rows=r.rows[1:])
+    return {"wall_s": wall, "us_per_step": wall / r.steps * 1e6,
+            "loop_us_per_step": r.loop_s / r.steps * 1e6, "rows": len(r.rows),
+            "columns": len(r.columns), "instances": len(net.blocks),
+            "calls_per_step": r.calls_per_step, "rows_mib": r.rows.nbytes / 2**20,
+            "peak_mib": _peak_mib()}
+
+
+def _empty_units(fmu: Path, n: int):
+    import ctypes
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(fmu))
+    where = extract(str(fmu))
+    units = []
+    for k in range(n):
+        s = FMU2Slave(guid=md.guid, unzipDirectory=where, instanceName=f"e{k}",
+                      modelIdentifier=md.coSimulation.modelIdentifier)
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        units.append(s)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    return units, vr, ctypes
+
+
+def child_floor(args) -> dict:
+    """Per-call cost of the raw calls on an empty slave, and a raw loop with the call
+    pattern of our master on the wedge (8 units with inputs, 10 without... see below)."""
+    units, vr, ctypes = _empty_units(Path(args.fmu), 10)
+    from fmpy.fmi2 import fmi2ValueReference
+    u_vr = (fmi2ValueReference * 1)(vr["u"])
+    y_vr = (fmi2ValueReference * 1)(vr["y"])
+    buf = (ctypes.c_double * 1)(0.0)
+    fns = [(u._functions["fmi2SetReal"], u._functions["fmi2GetReal"],
+            u._functions["fmi2DoStep"], u.component) for u in units]
+    n = args.steps
+
+    def timed(body) -> float:
+        best = []
+        for _ in range(5):
+            t = time.perf_counter()
+            body()
+            best.append((time.perf_counter() - t) / (n * len(fns)) * 1e6)
+        return statistics.median(best)
+
+    def sets():
+        for _ in range(n):
+            for s, g, d, c in fns:
+                s(c, u_vr, 1, buf)
+
+    def gets():
+        for _ in range(n):
+            for s, g, d, c in fns:
+                g(c, y_vr, 1, buf)
+
+    def steps():
+        t = 0.0
+        for _ in range(n):
+            for s, g, d, c in fns:
+                d(c, t, 0.005, 1)
+            t += 0.005
+
+    per_call = {"set_us": timed(sets), "get_us": timed(gets), "step_us": timed(steps)}
+    # the wedge's pattern: 2 units get+step, 8 units set+get+step
+    pattern = fns[:2], fns[2:]
+
+    def raw_loop():
+        t = 0.0
+        for _ in range(n):
+            for s, g, d, c in pattern[0]:
+                g(c, y_vr, 1, buf)
+            for s, g, d, c in pattern[1]:
+                s(c, u_vr, 1, buf)
+                g(c, y_vr, 1, buf)
+            for s, g, d, c in fns:
+                d(c, t, 0.005, 1)
+            t += 0.005
+
+    loop = []
+    for _ in range(5):
+        t = time.perf_counter()
+        raw_loop()
+        loop.append((time.perf_counter() - t) / n * 1e6)
+    for u in units:
+        u.terminate()
+        u.freeInstance()
+    return dict(per_call, raw_loop_us_per_step=statistics.median(loop), calls_per_step=28,
+                peak_mib=_peak_mib())
+
+
+def child_empty_master(args) -> dict:
+    """Our master on ten empty slaves wired like the wedge's call pattern. The time per
+    step is the difference of a run of 2N and one of N steps over N, so start-up (FMU
+    extraction, instantiation) cancels."""
+    from orchestrator.master import simulate
+    from orchestrator.network import Network
+
+    def run(steps):
+        net = Network(name="empty")
+        net.experiment.stop = steps * net.experiment.step
+        for k in range(10):
+            net.add(f"e{k}", str(args.fmu))
+        for k in range(2, 10):
+            net.connect(f"e{k - 1}.y" if k > 2 else "e0.y", f"e{k}.u")
+        t = time.perf_counter()
+        r = simulate(net)
+        return time.perf_counter() - t, r
+
+    per_step = []
+    for _ in range(3):
+        t1, _ = run(args.steps)
+        t2, r = run(2 * args.steps)
+        per_step.append((t2 - t1) / args.steps * 1e6)
+    return {"us_per_step": statistics.median(per_step), "calls_per_step": r.calls_per_step,
+            "peak_mib": _peak_mib()}
+
+
+def child_peer(args) -> dict:
+    from orchestrator.peers import run_fmpy_ssp, run_libcosim
+    if args.peer == "libcosim":
+        columns, rows, wall = run_libcosim(Path(args.ssp), args.stop)
+    else:
+        columns, rows, wall = run_fmpy_ssp(Path(args.ssp), args.stop, 0.005)
+    if args.save:
+        import numpy as np
+        np.savez(args.save, columns=np.array(columns), rows=rows)
+    return {"wall_s": wall, "us_per_step": wall / len(rows) * 1e6, "rows": len(rows),
+            "columns": len(columns) - 1, "peak_mib": _peak_mib()}
+
+
+CHILDREN = {"ours": child_ours, "floor": child_floor, "empty-master": child_empty_master,
+            "peer": child_peer}
+
+
+def child_main(argv) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("task", choices=CHILDREN)
+    ap.add_argument("--backend", default="fmu")
+    ap.add_argument("--stop", type=float, default=160.0)
+    ap.add_argument("--tree", type=int, default=0)
+    ap.add_argument("--fmu")
+    ap.add_argument("--steps", type=int, default=20000)
+    ap.add_argument("--peer")
+    ap.add_argument("--ssp")
+    ap.add_argument("--save")
+    args = ap.parse_args(argv)
+    print(json.dumps(CHILDREN[args.task](args)))
+    return 0
+
+
+# -- the parent ----------------------------------------------------------------------
+def run_child(*argv) -> dict:
+    cmd = [sys.executable, str(Path(__file__).resolve()), "child", *map(str, argv)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    if proc.returncode != 0:
+        raise SystemExit(f"benchmark child {' '.join(map(str, argv))} failed:\n"
+                         f"{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def median_of(runs, key):
+    return statistics.median(r[key] for r in runs)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=3, help="runs per contender (median)")
+    ap.add_argument("--stop", type=float, default=160.0, help="stop time of the wedge [s]")
+    ap.add_argument("--scaling-stop", type=float, default=10.0)
+    ap.add_argument("--memory-stop", type=float, default=1600.0)
+    ap.add_argument("--quick", action="store_true", help="10 s runs, 1 repeat, no 1,600 s")
+    ap.add_argument("--json", type=Path, default=HERE / "bench.json")
+    ap.add_argument("--plot", type=Path, default=None, help="write the scaling plot here")
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.repeat, args.stop, args.scaling_stop, args.memory_stop = 1, 10.0, 2.0, 20.0
+    sys.path.insert(0, str(ROOT))
+    from fmus.build import build_fmus, build_script
+    from orchestrator.formation import preset
+    from orchestrator.ssp import export_ssp
+    build_fmus()
+    tmp = Path(tempfile.mkdtemp(prefix="fcosim_bench_"))
+    empty = build_script(HERE / "empty_slave.py", tmp / "Empty.fmu")
+    net = preset("kinematic", "afsbsmc")
+    net.experiment.stop = args.stop
+    ssp = export_ssp(net, tmp / "kinematic.ssp", fmu_dir=ROOT / "fmus" / "build")
+    contenders = {
+        "fmu": ("ours", "--backend", "fmu", "--stop", args.stop),
+        "inprocess": ("ours", "--backend", "inprocess", "--stop", args.stop),
+        "libcosim": ("peer", "--peer", "libcosim", "--ssp", ssp, "--stop", args.stop),
+        "fmpy-ssp": ("peer", "--peer", "fmpy-ssp", "--ssp", ssp, "--stop", args.stop),
+    }
+    runs = {k: [] for k in contenders}
+    floors, empties = [], []
+    saved = {name: tmp / f"{name}.npz" for name in contenders}
+    for rep in range(args.repeat):                      # interleaved
+        for name, cargs in contenders.items():
+            extra = ("--save", saved[name]) if rep == 0 else ()
+            runs[name].append(run_child(*cargs, *extra))
+            print(f"  run {rep + 1}/{args.repeat} {name:10s} "
+                  f"{runs[name][-1]['wall_s']:7.2f} s", file=sys.stderr)
+        floors.append(run_child("floor", "--fmu", empty))
+        empties.append(run_child("empty-master", "--fmu", empty))
+    report = {"stop_s": args.stop, "step_s": 0.005, "repeat": args.repeat,
+              "machine": _machine(), "contenders": {}}
+    for name, rs in runs.items():
+        report["contenders"][name] = {
+            "wall_s": median_of(rs, "wall_s"), "us_per_step": median_of(rs, "us_per_step"),
+            "peak_mib": median_of(rs, "peak_mib"), "rows": rs[0]["rows"],
+            "loop_us_per_step": (median_of(rs, "loop_us_per_step")
+                                 if "loop_us_per_step" in rs[0] else None),
+            "columns": rs[0]["columns"], "all_wall_s": [round(r["wall_s"], 3) for r in rs]}
+    c = report["contenders"]
+    fmu = c["fmu"]["wall_s"]
+    ratios = {"libcosim_over_fmu": c["libcosim"]["wall_s"] / fmu,
+              "fmpy_ssp_over_fmu": c["fmpy-ssp"]["wall_s"] / fmu,
+              "fmu_over_inprocess": fmu / c["inprocess"]["wall_s"]}
+    floor = {k: median_of(floors, k) for k in ("set_us", "get_us", "step_us",
+                                               "raw_loop_us_per_step")}
+    floor["calls_per_step"] = runs["fmu"][0]["calls_per_step"]
+    floor["calls_x_per_call_us"] = 8 * floor["set_us"] + 10 * (floor["get_us"]
+                                                               + floor["step_us"])
+    em = median_of(empties, "us_per_step")
+    floor["empty_master_us_per_step"] = em
+    floor["master_over_floor"] = em / floor["raw_loop_us_per_step"]
+    report["floor"] = floor
+    report["ratios"] = ratios
+    report["results"] = _result_differences(saved, net.formation)
+    report["scaling"] = _scaling(args.scaling_stop, args.repeat)
+    report["memory"] = _memory(args.memory_stop, c["fmu"])
+    report["targets"] = {
+        "master_overhead_le_1.2x_floor": floor["master_over_floor"] <= 1.2,
+        "libcosim_ge_2x": ratios["libcosim_over_fmu"] >= 2.0,
+        "fmpy_ssp_ge_3x": ratios["fmpy_ssp_over_fmu"] >= 3.0,
+        "fmu_le_3x_inprocess": ratios["fmu_over_inprocess"] <= 3.0,
+        "scaling_linear_r2_ge_0.99": report["scaling"]["r2"] >= 0.99,
+    }
+    _print(report)
+    args.json.write_text(json.dumps(report, indent=2) + "\n")
+    if args.plot:
+        _plot(report["scaling"], args.plot)
+    import shutil
+    shutil.rmtree(tmp, ignore_errors=True)
+    return 0 if all(report["targets"].values()) else 1
+
+
+def _result_differences(saved: dict, formation) -> dict:
+    """RMS of each follower's errors in each contender's rows ``k = 1..N`` (the rows
+    every contender has), and the largest difference of each to ours."""
+    import numpy as np
+    from orchestrator.metrics import rms
+    out = {}
+    for name, path in saved.items():
+        d = np.load(path)
+        cols = list(d["columns"])
+        rows = d["rows"]
+        out[name] = {f: {ch: rms(rows[:, cols.index(f"{f}_ctrl.e_{ch}")])
+                         for ch in ("L", "Psi")} for f in formation.followers}
+        out[name]["mean_of_six"] = float(np.mean([v for f in formation.followers
+                                                  for v in out[name][f].values()]))
+    return out
+
+
+def _machine() -> dict:
+    import os
+    import platform
+    return {"python": platform.python_version(), "cpus": os.cpu_count(),
+            "platform": platform.platform()}
+
+
+def _scaling(stop: float, repeat: int) -> dict:
+    """Loop time per step of trees of 4, 16 and 64 robots, interleaved, median of
+    ``repeat`` fresh processes each."""
+    import numpy as np
+    sizes = (4, 16, 64)
+    runs = {n: [] for n in sizes}
+    for _ in range(repeat):
+        for n in sizes:
+            runs[n].append(run_child("ours", "--backend", "fmu", "--stop", stop, "--tree", n))
+    points = []
+    for n in sizes:
+        us = median_of(runs[n], "loop_us_per_step")
+        inst = runs[n][0]["instances"]
+        points.append({"robots": n, "instances": inst, "us_per_step": us,
+                       "us_per_instance_step": us / inst,
+                       "all_us_per_step": [round(r["loop_us_per_step"], 1) for r in runs[n]]})
+    x = np.array([p["instances"] for p in points], float)
+    y = np.array([p["us_per_step"] for p in points], float)
+    slope, intercept = np.polyfit(x, y, 1)
+    fit = slope * x + intercept
+    r2 = 1 - np.sum((y - fit) ** 2) / np.sum((y - y.mean()) ** 2)
+    return {"stop_s": stop, "repeat": repeat, "points": points,
+            "slope_us_per_instance": float(slope), "intercept_us": float(intercept),
+            "r2": float(r2)}
+
+
+def _memory(stop: float, short: dict) -> dict:
+    long = run_child("ours", "--backend", "fmu", "--stop", stop)
+    return {"short": {"stop_s": None, "rows": short["rows"], "peak_mib": short["peak_mib"]},
+            "long": {"stop_s": stop, "rows": long["rows"], "rows_mib": long["rows_mib"],
+                     "peak_mib": long["peak_mib"], "wall_s": long["wall_s"]},
+            "peak_growth_mib": long["peak_mib"] - short["peak_mib"]}
+
+
+def _print(r: dict) -> None:
+    c, f, ra = r["contenders"], r["floor"], r["ratios"]
+    print(f"wedge, {r['stop_s']:g} s, 5 ms step, median of {r['repeat']} fresh processes")
+    print(f"{'':12s} {'wall [s]':>9s} {'us/step':>9s} {'peak MiB':>9s} {'vs fmu':>7s}")
+    for name, x in c.items():
+        print(f"{name:12s} {x['wall_s']:9.2f} {x['us_per_step']:9.1f} {x['peak_mib']:9.0f} "
+              f"{x['wall_s'] / c['fmu']['wall_s']:7.2f}")
+    print(f"floor per call: set {f['set_us']:.2f} us, get {f['get_us']:.2f} us, "
+          f"step {f['step_us']:.2f} us; {f['calls_per_step']} calls/step -> "
+          f"{f['calls_x_per_call_us']:.1f} us; raw loop {f['raw_loop_us_per_step']:.1f} us/step")
+    print(f"our master on empty slaves: {f['empty_master_us_per_step']:.1f} us/step = "
+          f"{f['master_over_floor']:.2f} x the raw loop")
+    s = r["scaling"]
+    print("scaling: " + ", ".join(f"{p['robots']} robots ({p['instances']} FMUs) "
+                                  f"{p['us_per_step']:.0f} us/step" for p in s["points"])
+          + f"; slope {s['slope_us_per_instance']:.1f} us per instance-step, r2 {s['r2']:.4f}")
+    print("RMS of the followers' errors (rows 1..N), mean of six: " + ", ".join(
+        f"{k} {v['mean_of_six']:.4f}" for k, v in r["results"].items()))
+    m = r["memory"]
+    print(f"memory: {m['short']['rows']} rows peak {m['short']['peak_mib']:.0f} MiB; "
+          f"{m['long']['rows']} rows ({m['long']['rows_mib']:.0f} MiB of rows) peak "
+          f"{m['long']['peak_mib']:.0f} MiB")
+    for k, ok in r["targets"].items():
+        print(f"  target {k}: {'ok' if ok else 'MISSED'}")
+
+
+def _plot(s: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    x = [p["instances"] for p in s["points"]]
+    y = [p["us_per_step"] / 1000 for p in s["points"]]
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    ax.plot(x, y, "o", label="measured")
+    xs = [0, max(x) * 1.05]
+    ax.plot(xs, [(s["slope_us_per_instance"] * v + s["intercept_us"]) / 1000 for v in xs],
+            "-", lw=1, label=f"fit: {s['slope_us_per_instance']:.1f} us per instance")
+    for p in s["points"]:
+        ax.annotate(f"{p['robots']} robots", (p["instances"], p["us_per_step"] / 1000),
+                    textcoords="offset points", xytext=(4, -12), fontsize=8)
+    ax.set_xlabel("FMU instances")
+    ax.set_ylabel("wall time per step [ms]")
+    ax.set_title("Scaling of the FMU backend (binary trees)", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) > 1 and sys.argv[1] == "child":
+        sys.path.insert(0, str(ROOT))
+        sys.exit(child_main(sys.argv[2:]))
+    sys.exit(main())
