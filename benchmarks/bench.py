@@ -65,7 +65,8 @@ def child_ours(args) -> dict:
     return {"wall_s": wall, "us_per_step": wall / r.steps * 1e6,
             "loop_us_per_step": r.loop_s / r.steps * 1e6, "rows": len(r.rows),
             "columns": len(r.columns), "instances": len(net.blocks),
-            "calls_per_step": r.calls_per_step, "rows_mib": r.rows.nbytes / 2**20,
+            "calls_per_step": r.calls_per_step, "sets_skipped": r.sets_skipped,
+            "rows_mib": r.rows.nbytes / 2**20,
             "peak_mib": _peak_mib()}
 
 
@@ -283,6 +284,7 @@ def main(argv=None) -> int:
     floor = {k: median_of(floors, k) for k in ("set_us", "get_us", "step_us",
                                                "raw_loop_us_per_step")}
     floor["calls_per_step"] = runs["fmu"][0]["calls_per_step"]
+    floor["sets_skipped_per_run"] = runs["fmu"][0]["sets_skipped"]
     floor["calls_x_per_call_us"] = 8 * floor["set_us"] + 10 * (floor["get_us"]
                                                                + floor["step_us"])
     em = median_of(empties, "us_per_step")

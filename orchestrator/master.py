@@ -229,6 +229,7 @@ class RunResult:
     stepping: str = "zero-delay"
     calls_per_step: int = 0
     loop_s: float = 0.0         # the stepping loop alone, without instantiation
+    sets_skipped: int = 0       # fmi2SetReal calls left out: inputs unchanged
     plan: Optional[Plan] = None
     warnings: List[str] = field(default_factory=list)
 
@@ -426,6 +427,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                                  + len(late_calls) + len(step_calls))
         check_every = 64
         checked = 0
+        skipped = 0
         loop_started = time.perf_counter()
         for k in range(n_steps + 1):
             t = t0 + k * h
@@ -439,10 +441,12 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
             else:
                 for gather, set_, get, u in ft_calls:
                     if set_ is not None:
-                        gather()
-                        status = set_()
-                        if status > 1:
-                            u.fail("fmi2SetReal", status, t)
+                        if gather():
+                            status = set_()
+                            if status > 1:
+                                u.fail("fmi2SetReal", status, t)
+                        else:
+                            skipped += 1
                     status = get()
                     if status > 1:
                         u.fail("fmi2GetReal", status, t)
@@ -466,10 +470,12 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                         u.fail("fmi2SetReal", status, t)
             else:
                 for gather, set_, u, _ in late_calls:
-                    gather()
-                    status = set_()
-                    if status > 1:
-                        u.fail("fmi2SetReal", status, t)
+                    if gather():
+                        status = set_()
+                        if status > 1:
+                            u.fail("fmi2SetReal", status, t)
+                    else:
+                        skipped += 1
             if step_timeout is None:
                 for step, u in step_calls:
                     status = step(t, h, 1)
@@ -492,6 +498,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
         result.rows = rows[:n_steps + 1]
         result.steps = n_steps
         result.loop_s = time.perf_counter() - loop_started
+        result.sets_skipped = skipped
     except SimulationError as exc:
         if not getattr(exc, "non_finite", False):
             try:   # a NaN fed to a unit may be what made it fail: report the NaN
@@ -533,23 +540,37 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
 
 
 def _gatherer(y: np.ndarray, buf: np.ndarray, idx: np.ndarray):
-    """A closure copying ``y[idx]`` into ``buf`` through ctypes views of both arrays:
-    about four times faster than ``np.take`` on the few values one unit takes."""
+    """A closure copying ``y[idx]`` into ``buf`` through ctypes views of both arrays
+    (about four times faster than ``np.take`` on the few values one unit takes). It
+    returns whether the values changed since its last call, compared bit for bit (so
+    ``-0.0`` after ``0.0`` and every NaN count as changes): an unchanged input vector
+    is not set again, as FMI keeps an input's value until it is set."""
     import ctypes
     import operator
     yc = (ctypes.c_double * len(y)).from_buffer(y)
     bc = (ctypes.c_double * len(buf)).from_buffer(buf)
     cols = [int(c) for c in idx]
+    last = [None]
     if len(cols) == 1:
         c = cols[0]
 
         def gather():
             bc[0] = yc[c]
+            now = bytes(bc)
+            if now == last[0]:
+                return False
+            last[0] = now
+            return True
     else:
         pick = operator.itemgetter(*cols)
 
         def gather():
             bc[:] = pick(yc)
+            now = bytes(bc)
+            if now == last[0]:
+                return False
+            last[0] = now
+            return True
     return gather
 
 

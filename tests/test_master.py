@@ -114,3 +114,18 @@ def test_algebraic_loop_iteration_reports_divergence():
     with pytest.raises(SimulationError, match=r"algebraic loop i_ctrl, j_ctrl: fixed-point "
                                               r"iteration did not converge in 100 sweeps at t = 0.0 s"):
         simulate(net, backend="inprocess", algebraic_loops="iterate")
+
+
+@pytest.mark.parametrize("backend", ["fmu", "inprocess"])
+def test_an_unchanged_input_is_not_set_again(fmu_paths, backend):
+    # i reads only the disturbance: a step to 0.1 m/s at t = 0.5 s, then constant
+    net = Network(name="slow")
+    net.experiment.stop, net.experiment.step = 1.0, 0.01
+    net.add("disturbance", "StepDisturbance", t_1=0.5, a_1=0.1)
+    net.add("i", "WmrPlant")
+    net.connect("disturbance.rho", "i.rho")
+    r = simulate(net, backend=backend)
+    assert r.sets_skipped == 100 - 2          # set at t = 0 and when the step arrives
+    x = r.column("i.x")
+    t = r.column("time")
+    np.testing.assert_allclose(x, 0.1 * np.clip(t - 0.5, 0, None), rtol=0, atol=1e-12)
