@@ -178,7 +178,7 @@ def child_empty_master(args) -> dict:
         t2, r = run(2 * args.steps)
         per_step.append((t2 - t1) / args.steps * 1e6)
     return {"us_per_step": statistics.median(per_step), "calls_per_step": r.calls_per_step,
-            "peak_mib": _peak_mib()}
+            "sets_skipped": r.sets_skipped, "peak_mib": _peak_mib()}
 
 
 def child_peer(args) -> dict:
@@ -237,6 +237,9 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="10 s runs, 1 repeat, no 1,600 s")
     ap.add_argument("--json", type=Path, default=HERE / "bench.json")
     ap.add_argument("--plot", type=Path, default=None, help="write the scaling plot here")
+    ap.add_argument("--only-floor", action="store_true",
+                    help="measure the floor and the empty master only, and update them "
+                         "in an existing --json report")
     args = ap.parse_args(argv)
     if args.quick:
         args.repeat, args.stop, args.scaling_stop, args.memory_stop = 1, 10.0, 2.0, 20.0
@@ -247,6 +250,19 @@ def main(argv=None) -> int:
     build_fmus()
     tmp = Path(tempfile.mkdtemp(prefix="fcosim_bench_"))
     empty = build_script(HERE / "empty_slave.py", tmp / "Empty.fmu")
+    if args.only_floor:
+        report = json.loads(args.json.read_text())
+        floors, empties = [], []
+        for _ in range(args.repeat):
+            floors.append(run_child("floor", "--fmu", empty))
+            empties.append(run_child("empty-master", "--fmu", empty))
+        report["floor"] = _floor(floors, empties, report["floor"]["calls_per_step"],
+                                 report["floor"].get("sets_skipped_per_run", 0))
+        report["targets"]["master_overhead_le_1.2x_floor"] = \
+            report["floor"]["master_over_floor"] <= 1.2
+        _print(report)
+        args.json.write_text(json.dumps(report, indent=2) + "\n")
+        return 0 if all(report["targets"].values()) else 1
     net = preset("kinematic", "afsbsmc")
     net.experiment.stop = args.stop
     ssp = export_ssp(net, tmp / "kinematic.ssp", fmu_dir=ROOT / "fmus" / "build")
@@ -281,16 +297,8 @@ def main(argv=None) -> int:
     ratios = {"libcosim_over_fmu": c["libcosim"]["wall_s"] / fmu,
               "fmpy_ssp_over_fmu": c["fmpy-ssp"]["wall_s"] / fmu,
               "fmu_over_inprocess": fmu / c["inprocess"]["wall_s"]}
-    floor = {k: median_of(floors, k) for k in ("set_us", "get_us", "step_us",
-                                               "raw_loop_us_per_step")}
-    floor["calls_per_step"] = runs["fmu"][0]["calls_per_step"]
-    floor["sets_skipped_per_run"] = runs["fmu"][0]["sets_skipped"]
-    floor["calls_x_per_call_us"] = 8 * floor["set_us"] + 10 * (floor["get_us"]
-                                                               + floor["step_us"])
-    em = median_of(empties, "us_per_step")
-    floor["empty_master_us_per_step"] = em
-    floor["master_over_floor"] = em / floor["raw_loop_us_per_step"]
-    report["floor"] = floor
+    report["floor"] = _floor(floors, empties, runs["fmu"][0]["calls_per_step"],
+                             runs["fmu"][0]["sets_skipped"])
     report["ratios"] = ratios
     report["results"] = _result_differences(saved, net.formation)
     report["scaling"] = _scaling(args.scaling_stop, args.repeat)
@@ -309,6 +317,20 @@ def main(argv=None) -> int:
     import shutil
     shutil.rmtree(tmp, ignore_errors=True)
     return 0 if all(report["targets"].values()) else 1
+
+
+def _floor(floors, empties, calls_per_step: int, skipped: int) -> dict:
+    floor = {k: median_of(floors, k) for k in ("set_us", "get_us", "step_us",
+                                               "raw_loop_us_per_step")}
+    floor["calls_per_step"] = calls_per_step
+    floor["sets_skipped_per_run"] = skipped
+    floor["calls_x_per_call_us"] = 8 * floor["set_us"] + 10 * (floor["get_us"]
+                                                               + floor["step_us"])
+    em = median_of(empties, "us_per_step")
+    floor["empty_master_us_per_step"] = em
+    floor["master_over_floor"] = em / floor["raw_loop_us_per_step"]
+    floor["empty_master_sets_skipped"] = empties[0].get("sets_skipped", 0)
+    return floor
 
 
 def _result_differences(saved: dict, formation) -> dict:

@@ -268,8 +268,10 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=cmd_build)
 
     def common(p, out=True):
-        p.add_argument("--stop", type=float, help="stop time [s]")
-        p.add_argument("--step", type=float, help="communication step [s]")
+        # fmpy's names (--stop-time, --step-size) work too
+        p.add_argument("--stop", "--stop-time", dest="stop", type=float, help="stop time [s]")
+        p.add_argument("--step", "--step-size", dest="step", type=float,
+                       help="communication step [s]")
         p.add_argument("--controller", choices=["sbsmc", "afsbsmc"],
                        help="the followers' controller block")
         p.add_argument("--swap", action="append", metavar="INSTANCE=FMU",
@@ -284,7 +286,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="kinematic, disturbed, disturbed-as-printed, a .toml or an .ssp")
     common(r)
     r.add_argument("--backend", choices=["fmu", "inprocess"], default="fmu")
-    r.add_argument("--out", help="output folder (default results/NETWORK)")
+    r.add_argument("--out", "--output-dir", dest="out",
+                   help="output folder (default results/NETWORK; --output-dir as in "
+                        "libcosim's cosim)")
     r.add_argument("--force", action="store_true", help="overwrite a non-empty output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse")

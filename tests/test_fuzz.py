@@ -82,6 +82,22 @@ def test_random_tables_load_or_raise_network_error(data):
     expect_own_error(Network.from_dict, data)
 
 
+def mutate(data, text: bytes, most: int, longest_cut: int, inserts) -> bytearray:
+    """Up to ``most`` random edits of ``text``: a byte flipped, a run cut, a snippet
+    inserted."""
+    raw = bytearray(text)
+    for _ in range(data.draw(st.integers(1, most))):
+        pos = data.draw(st.integers(0, max(len(raw) - 1, 0)))
+        op = data.draw(st.sampled_from(["flip", "cut", "insert"]))
+        if op == "flip" and raw:
+            raw[pos] = data.draw(st.integers(0, 255))
+        elif op == "cut":
+            del raw[pos:pos + data.draw(st.integers(1, longest_cut))]
+        else:
+            raw[pos:pos] = data.draw(st.sampled_from(inserts))
+    return raw
+
+
 TOML_TEXT = None
 
 
@@ -93,18 +109,9 @@ def test_mutated_toml_files_load_or_raise_network_error(tmp_path_factory, data):
         p = tmp_path_factory.mktemp("toml") / "w.toml"
         save_toml(preset("kinematic"), p)
         TOML_TEXT = p.read_bytes()
-    raw = bytearray(TOML_TEXT)
-    for _ in range(data.draw(st.integers(1, 6))):
-        pos = data.draw(st.integers(0, len(raw) - 1))
-        op = data.draw(st.sampled_from(["flip", "cut", "insert"]))
-        if op == "flip":
-            raw[pos] = data.draw(st.integers(0, 255))
-        elif op == "cut":
-            del raw[pos:pos + data.draw(st.integers(1, 40))]
-        else:
-            raw[pos:pos] = data.draw(st.sampled_from(
-                [b'"', b"[", b"]]", b"=", b"\n[blocks.x]\n", b"1e999", b"\x00", b"\xff",
-                 b'fmu = "Nope"', b"{", b"nan", b"-", b"\n[[connections]]\n"]))
+    raw = mutate(data, TOML_TEXT, 6, 40,
+                 [b'"', b"[", b"]]", b"=", b"\n[blocks.x]\n", b"1e999", b"\x00", b"\xff",
+                  b'fmu = "Nope"', b"{", b"nan", b"-", b"\n[[connections]]\n"])
     path = tmp_path_factory.mktemp("m") / "m.toml"
     path.write_bytes(bytes(raw))
     expect_own_error(load_toml, path)
@@ -131,19 +138,10 @@ def test_mutated_ssp_files_load_or_raise_network_error(tmp_path_factory, fmu_pat
         p = export_ssp(preset("kinematic"), tmp_path_factory.mktemp("ssp") / "w.ssp")
         with zipfile.ZipFile(p) as z:
             SSD = z.read("SystemStructure.ssd")
-    raw = bytearray(SSD)
-    for _ in range(data.draw(st.integers(1, 4))):
-        pos = data.draw(st.integers(0, len(raw) - 1))
-        op = data.draw(st.sampled_from(["flip", "cut", "insert"]))
-        if op == "flip":
-            raw[pos] = data.draw(st.integers(0, 255))
-        elif op == "cut":
-            del raw[pos:pos + data.draw(st.integers(1, 200))]
-        else:
-            raw[pos:pos] = data.draw(st.sampled_from(
-                [b"<", b">", b'"', b"<!DOCTYPE x [<!ENTITY e 'x'>]>", b"&e;", b"/>",
-                 b'<ssd:Component name="x" source="../x.fmu"/>', b'source="/etc"',
-                 b'<ssv:Real value="inf"/>', b"\x00", b'kind="input"', b'name=""']))
+    raw = mutate(data, SSD, 4, 200,
+                 [b"<", b">", b'"', b"<!DOCTYPE x [<!ENTITY e 'x'>]>", b"&e;", b"/>",
+                  b'<ssd:Component name="x" source="../x.fmu"/>', b'source="/etc"',
+                  b'<ssv:Real value="inf"/>', b"\x00", b'kind="input"', b'name=""'])
     path = tmp_path_factory.mktemp("s") / "m.ssp"
     path.write_bytes(small_ssp(bytes(raw)) if data.draw(st.booleans()) else bytes(raw))
     expect_own_error(load_ssp, path)
