@@ -235,7 +235,9 @@ def main(argv=None) -> int:
     ap.add_argument("--scaling-stop", type=float, default=10.0)
     ap.add_argument("--memory-stop", type=float, default=1600.0)
     ap.add_argument("--quick", action="store_true", help="10 s runs, 1 repeat, no 1,600 s")
-    ap.add_argument("--json", type=Path, default=HERE / "bench.json")
+    ap.add_argument("--json", type=Path, default=None,
+                    help="report file (default benchmarks/bench.json; --quick: "
+                         "benchmarks/bench-quick.json)")
     ap.add_argument("--plot", type=Path, default=None, help="write the scaling plot here")
     ap.add_argument("--only-floor", action="store_true",
                     help="measure the floor and the empty master only, and update them "
@@ -243,6 +245,8 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.quick:
         args.repeat, args.stop, args.scaling_stop, args.memory_stop = 1, 10.0, 2.0, 20.0
+    if args.json is None:
+        args.json = HERE / ("bench-quick.json" if args.quick else "bench.json")
     sys.path.insert(0, str(ROOT))
     from fmus.build import build_fmus, build_script
     from orchestrator.formation import preset
@@ -304,18 +308,23 @@ def main(argv=None) -> int:
     report["scaling"] = _scaling(args.scaling_stop, args.repeat)
     report["memory"] = _memory(args.memory_stop, c["fmu"])
     report["targets"] = {
-        "master_overhead_le_1.2x_floor": floor["master_over_floor"] <= 1.2,
+        "master_overhead_le_1.2x_floor": report["floor"]["master_over_floor"] <= 1.2,
         "libcosim_ge_2x": ratios["libcosim_over_fmu"] >= 2.0,
         "fmpy_ssp_ge_3x": ratios["fmpy_ssp_over_fmu"] >= 3.0,
         "fmu_le_3x_inprocess": ratios["fmu_over_inprocess"] <= 3.0,
         "scaling_linear_r2_ge_0.99": report["scaling"]["r2"] >= 0.99,
     }
+    report["quick"] = args.quick
     _print(report)
     args.json.write_text(json.dumps(report, indent=2) + "\n")
     if args.plot:
         _plot(report["scaling"], args.plot)
     import shutil
     shutil.rmtree(tmp, ignore_errors=True)
+    if args.quick:
+        print("(--quick: 10 s runs are dominated by start-up; the targets are judged on "
+              "the full run only)")
+        return 0
     return 0 if all(report["targets"].values()) else 1
 
 
