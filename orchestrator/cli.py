@@ -233,8 +233,11 @@ def cmd_validate(args) -> int:
         p = plan(net, itfs, args.algebraic_loops)
     finally:
         cache.close()
-    for u in p.unconnected:
-        print(f"warning: input {u} is not connected (keeps its start value)", file=sys.stderr)
+    if p.unconnected:
+        n = len(p.unconnected)
+        what = ("1 input is not connected (it keeps its start value)" if n == 1 else
+                f"{n} inputs are not connected (they keep their start values)")
+        print(f"warning: {what}: {', '.join(p.unconnected)}", file=sys.stderr)
     if problems:
         for pr in problems:
             print(f"error: {pr}", file=sys.stderr)

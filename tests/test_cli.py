@@ -77,7 +77,9 @@ def test_duplicate_block_names_are_refused():
 def test_unconnected_input_is_warned_by_validate(capsys, tmp_path, wedge_toml, fmu_paths):
     code, out, err = run_cli(capsys, "validate", str(wedge_toml))
     assert code == 0 and "valid" in out
-    assert "warning: input i.delta_x is not connected" in err
+    assert ("warning: 12 inputs are not connected (they keep their start values): "
+            "i.delta_x, i.delta_y, i.delta_theta, j.delta_x") in err
+    assert err.count("\n") == 1
 
 
 def test_refused_parameter_fails_the_run_naming_it(capsys, tmp_path, fmu_paths):
