@@ -288,6 +288,15 @@ def load_ssp(path: Path) -> Network:
     path = Path(path)
     if not path.is_file():
         raise NetworkError(f"{path}: no such SSP file")
+    from .units import check_members
+    try:
+        with zipfile.ZipFile(path) as z:
+            # we never unpack the whole archive, but refuse one that would be unsafe to
+            check_members(z, path)
+    except zipfile.BadZipFile:
+        raise NetworkError(f"{path}: not a zip archive, so not an SSP file") from None
+    except OSError as exc:
+        raise NetworkError(f"{path}: cannot read the SSP file ({exc})") from None
     data = read_member(path, SSD_NAME, MAX_XML_BYTES, str(path))
     where = f"{path}!{SSD_NAME}"
     root = parse_xml(data, where)

@@ -176,10 +176,11 @@ MAX_TOTAL_BYTES = 2 * 1024 * 1024 * 1024
 MAX_XML_BYTES = 64 * 1024 * 1024
 
 
-def _safe_extract(z: zipfile.ZipFile, target: Path, source: Path) -> None:
-    """Extract refusing absolute or ``..`` member paths, links and huge members."""
-    target.mkdir(parents=True, exist_ok=True)
-    root = target.resolve()
+def check_members(z: zipfile.ZipFile, source: Path, root: Optional[Path] = None) -> None:
+    """Refuse an archive with a member outside ``root`` (absolute or ``..``), a
+    symbolic link, a member over ``MAX_MEMBER_BYTES`` or more than ``MAX_TOTAL_BYTES``
+    in all, judged from the archive's directory before anything is unpacked."""
+    root = (root or Path("/nonexistent_root")).resolve()
     for info in z.infolist():
         name = info.filename
         dest = (root / name).resolve()
@@ -196,6 +197,13 @@ def _safe_extract(z: zipfile.ZipFile, target: Path, source: Path) -> None:
     if total > MAX_TOTAL_BYTES:
         raise NetworkError(f"{source}: unpacks to {total} bytes in all, over the "
                            f"{MAX_TOTAL_BYTES} byte limit; refusing")
+
+
+def _safe_extract(z: zipfile.ZipFile, target: Path, source: Path) -> None:
+    """Extract refusing absolute or ``..`` member paths, links and huge members."""
+    target.mkdir(parents=True, exist_ok=True)
+    root = target.resolve()
+    check_members(z, source, root)
     z.extractall(root)
 
 

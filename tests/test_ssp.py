@@ -142,7 +142,10 @@ def rewrite(src, dst, edit=None, extra=(), drop=()):
                 data = edit(data.decode()).encode()
             zout.writestr(info, data)
         for name, data in extra:
-            zout.writestr(name, data, compress_type=zipfile.ZIP_DEFLATED)
+            if isinstance(name, str):
+                zout.writestr(name, data, compress_type=zipfile.ZIP_DEFLATED)
+            else:
+                zout.writestr(name, data)
     return dst
 
 
@@ -151,6 +154,13 @@ def sub(old, new):
         assert old in text, old
         return text.replace(old, new, 1)
     return edit
+
+
+def _link(name):
+    import stat
+    info = zipfile.ZipInfo(name)
+    info.external_attr = (stat.S_IFLNK | 0o777) << 16
+    return info
 
 
 LAUGHS = ('<?xml version="1.0"?>\n<!DOCTYPE lolz [<!ENTITY lol "lol">'
@@ -186,6 +196,12 @@ BAD_SSPS = {
                      "'two' is not a number"),
     "nested-system": (dict(edit=sub('<ssd:Elements>', '<ssd:Elements><ssd:System name="s"/>')),
                       "flatten nested systems"),
+    "member-outside": (dict(extra=[("../evil.txt", b"x")]),
+                       "member '../evil.txt' would be written outside the extraction"),
+    "member-absolute": (dict(extra=[("/tmp/evil_abs.txt", b"x")]),
+                        "would be written outside the extraction folder"),
+    "member-symlink": (dict(extra=[(_link("resources/link"), b"/etc/passwd")]),
+                       "member 'resources/link' is a symbolic link"),
     "transformation": (dict(edit=sub('endConnector="v" />', 'endConnector="v"><ssc:Linear'
                                      'Transformation factor="2"/></ssd:Connection>')),
                        "transformations on connections are not supported"),
