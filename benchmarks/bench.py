@@ -14,9 +14,9 @@ outputs (every output of every instance, 32,001 rows):
   on every output;
 * ``fmpy-ssp``: fmpy's ``simulate_ssp`` on the same SSP (it records every connector);
 * ``floor``: fmpy's raw ``fmi2SetReal``/``fmi2GetReal``/``fmi2DoStep`` on an empty
-  pythonfmu slave, per call, and a raw loop with the wedge's call pattern;
-* ``empty-master``: our master on ten empty slaves wired with that call pattern: its
-  time over the raw loop's is the master's own overhead;
+  pythonfmu slave, per call; then, alternating 15 times in one process, a bare loop
+  of raw calls with the wedge's call pattern and our master on ten empty slaves wired
+  with that pattern: the median ratio is the master's own overhead;
 * ``scaling``: binary leader-follower trees of 4, 16 and 64 robots (10, 34, 130 FMU
   instances), time per step of the stepping loop (without instantiation) against
   instances, with the least-squares slope;
@@ -90,8 +90,11 @@ def _empty_units(fmu: Path, n: int):
 
 
 def child_floor(args) -> dict:
-    """Per-call cost of the raw calls on an empty slave, and a raw loop with the call
-    pattern of our master on the wedge (8 units with inputs, 10 without... see below)."""
+    """Per-call cost of the raw calls on an empty slave; then, alternating in this one
+    process, a bare loop of raw calls with the wedge's call pattern and our master
+    driving ten empty slaves wired with that pattern (its stepping loop alone)."""
+    from orchestrator.master import simulate
+    from orchestrator.network import Network
     units, vr, ctypes = _empty_units(Path(args.fmu), 10)
     from fmpy.fmi2 import fmi2ValueReference
     u_vr = (fmi2ValueReference * 1)(vr["u"])
@@ -130,8 +133,9 @@ def child_floor(args) -> dict:
     # the wedge's pattern: 2 units get+step, 8 units set+get+step
     pattern = fns[:2], fns[2:]
 
-    def raw_loop():
+    def raw_loop() -> float:
         t = 0.0
+        started = time.perf_counter()
         for _ in range(n):
             for s, g, d, c in pattern[0]:
                 g(c, y_vr, 1, buf)
@@ -141,44 +145,35 @@ def child_floor(args) -> dict:
             for s, g, d, c in fns:
                 d(c, t, 0.005, 1)
             t += 0.005
+        return (time.perf_counter() - started) / n * 1e6
 
-    loop = []
-    for _ in range(5):
-        t = time.perf_counter()
-        raw_loop()
-        loop.append((time.perf_counter() - t) / n * 1e6)
+    net = Network(name="empty")
+    net.experiment.stop = n * net.experiment.step
+    for k in range(10):
+        net.add(f"e{k}", str(args.fmu))
+    for k in range(2, 10):
+        net.connect(f"e{k - 1}.y" if k > 2 else "e0.y", f"e{k}.u")
+
+    def master() -> tuple:
+        r = simulate(net)
+        return r.loop_s / r.steps * 1e6, r
+
+    loops, masters, ratios = [], [], []
+    for _ in range(15):                      # alternating: the same machine noise
+        raw = raw_loop()
+        ours, r = master()
+        loops.append(raw)
+        masters.append(ours)
+        ratios.append(ours / raw)
     for u in units:
         u.terminate()
         u.freeInstance()
-    return dict(per_call, raw_loop_us_per_step=statistics.median(loop), calls_per_step=28,
-                peak_mib=_peak_mib())
-
-
-def child_empty_master(args) -> dict:
-    """Our master on ten empty slaves wired like the wedge's call pattern. The time per
-    step is the difference of a run of 2N and one of N steps over N, so start-up (FMU
-    extraction, instantiation) cancels."""
-    from orchestrator.master import simulate
-    from orchestrator.network import Network
-
-    def run(steps):
-        net = Network(name="empty")
-        net.experiment.stop = steps * net.experiment.step
-        for k in range(10):
-            net.add(f"e{k}", str(args.fmu))
-        for k in range(2, 10):
-            net.connect(f"e{k - 1}.y" if k > 2 else "e0.y", f"e{k}.u")
-        t = time.perf_counter()
-        r = simulate(net)
-        return time.perf_counter() - t, r
-
-    per_step = []
-    for _ in range(3):
-        t1, _ = run(args.steps)
-        t2, r = run(2 * args.steps)
-        per_step.append((t2 - t1) / args.steps * 1e6)
-    return {"us_per_step": statistics.median(per_step), "calls_per_step": r.calls_per_step,
-            "sets_skipped": r.sets_skipped, "peak_mib": _peak_mib()}
+    return dict(per_call, raw_loop_us_per_step=statistics.median(loops),
+                empty_master_us_per_step=statistics.median(masters),
+                master_over_floor=statistics.median(ratios),
+                best_master_over_best_floor=min(masters) / min(loops),
+                all_ratios=[round(x, 3) for x in ratios], calls_per_step=r.calls_per_step,
+                sets_skipped=r.sets_skipped, peak_mib=_peak_mib())
 
 
 def child_peer(args) -> dict:
@@ -194,8 +189,7 @@ def child_peer(args) -> dict:
             "columns": len(columns) - 1, "peak_mib": _peak_mib()}
 
 
-CHILDREN = {"ours": child_ours, "floor": child_floor, "empty-master": child_empty_master,
-            "peer": child_peer}
+CHILDREN = {"ours": child_ours, "floor": child_floor, "peer": child_peer}
 
 
 def child_main(argv) -> int:
@@ -256,11 +250,9 @@ def main(argv=None) -> int:
     empty = build_script(HERE / "empty_slave.py", tmp / "Empty.fmu")
     if args.only_floor:
         report = json.loads(args.json.read_text())
-        floors, empties = [], []
-        for _ in range(args.repeat):
-            floors.append(run_child("floor", "--fmu", empty))
-            empties.append(run_child("empty-master", "--fmu", empty))
-        report["floor"] = _floor(floors, empties, report["floor"]["calls_per_step"],
+        floors = [run_child("floor", "--fmu", empty, "--steps", 10000)
+                  for _ in range(args.repeat)]
+        report["floor"] = _floor(floors, report["floor"]["calls_per_step"],
                                  report["floor"].get("sets_skipped_per_run", 0))
         report["targets"]["master_overhead_le_1.2x_floor"] = \
             report["floor"]["master_over_floor"] <= 1.2
@@ -277,7 +269,7 @@ def main(argv=None) -> int:
         "fmpy-ssp": ("peer", "--peer", "fmpy-ssp", "--ssp", ssp, "--stop", args.stop),
     }
     runs = {k: [] for k in contenders}
-    floors, empties = [], []
+    floors = []
     saved = {name: tmp / f"{name}.npz" for name in contenders}
     for rep in range(args.repeat):                      # interleaved
         for name, cargs in contenders.items():
@@ -285,8 +277,7 @@ def main(argv=None) -> int:
             runs[name].append(run_child(*cargs, *extra))
             print(f"  run {rep + 1}/{args.repeat} {name:10s} "
                   f"{runs[name][-1]['wall_s']:7.2f} s", file=sys.stderr)
-        floors.append(run_child("floor", "--fmu", empty))
-        empties.append(run_child("empty-master", "--fmu", empty))
+        floors.append(run_child("floor", "--fmu", empty, "--steps", 10000))
     report = {"stop_s": args.stop, "step_s": 0.005, "repeat": args.repeat,
               "machine": _machine(), "contenders": {}}
     for name, rs in runs.items():
@@ -301,7 +292,7 @@ def main(argv=None) -> int:
     ratios = {"libcosim_over_fmu": c["libcosim"]["wall_s"] / fmu,
               "fmpy_ssp_over_fmu": c["fmpy-ssp"]["wall_s"] / fmu,
               "fmu_over_inprocess": fmu / c["inprocess"]["wall_s"]}
-    report["floor"] = _floor(floors, empties, runs["fmu"][0]["calls_per_step"],
+    report["floor"] = _floor(floors, runs["fmu"][0]["calls_per_step"],
                              runs["fmu"][0]["sets_skipped"])
     report["ratios"] = ratios
     report["results"] = _result_differences(saved, net.formation)
@@ -328,17 +319,16 @@ def main(argv=None) -> int:
     return 0 if all(report["targets"].values()) else 1
 
 
-def _floor(floors, empties, calls_per_step: int, skipped: int) -> dict:
-    floor = {k: median_of(floors, k) for k in ("set_us", "get_us", "step_us",
-                                               "raw_loop_us_per_step")}
+def _floor(floors, calls_per_step: int, skipped: int) -> dict:
+    floor = {k: median_of(floors, k) for k in (
+        "set_us", "get_us", "step_us", "raw_loop_us_per_step", "empty_master_us_per_step",
+        "master_over_floor", "best_master_over_best_floor")}
     floor["calls_per_step"] = calls_per_step
     floor["sets_skipped_per_run"] = skipped
     floor["calls_x_per_call_us"] = 8 * floor["set_us"] + 10 * (floor["get_us"]
                                                                + floor["step_us"])
-    em = median_of(empties, "us_per_step")
-    floor["empty_master_us_per_step"] = em
-    floor["master_over_floor"] = em / floor["raw_loop_us_per_step"]
-    floor["empty_master_sets_skipped"] = empties[0].get("sets_skipped", 0)
+    floor["empty_master_sets_skipped"] = floors[0]["sets_skipped"]
+    floor["all_ratios"] = [x for f in floors for x in f["all_ratios"]]
     return floor
 
 
@@ -410,8 +400,10 @@ def _print(r: dict) -> None:
     print(f"floor per call: set {f['set_us']:.2f} us, get {f['get_us']:.2f} us, "
           f"step {f['step_us']:.2f} us; {f['calls_per_step']} calls/step -> "
           f"{f['calls_x_per_call_us']:.1f} us; raw loop {f['raw_loop_us_per_step']:.1f} us/step")
-    print(f"our master on empty slaves: {f['empty_master_us_per_step']:.1f} us/step = "
-          f"{f['master_over_floor']:.2f} x the raw loop")
+    print(f"our master on empty slaves: {f['empty_master_us_per_step']:.1f} us/step, "
+          f"median ratio {f['master_over_floor']:.2f} x the raw loop "
+          f"(alternating runs: {min(f['all_ratios']):.2f} to {max(f['all_ratios']):.2f}; "
+          f"best over best {f['best_master_over_best_floor']:.2f})")
     s = r["scaling"]
     print("scaling: " + ", ".join(f"{p['robots']} robots ({p['instances']} FMUs) "
                                   f"{p['us_per_step']:.0f} us/step" for p in s["points"])

@@ -416,14 +416,16 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
         # fmpy's raw function on preallocated arrays, each gather a ctypes copy.
         hot = {n: units[n].hot() for n in p.names}
         static_calls = [(hot[u.name][1], u) for u in static]
-        ft_calls = [(_gatherer(y, buf, idx) if has else None, hot[u.name][0], hot[u.name][1], u)
+        ft_calls = [(_pusher(_gatherer(y, buf, idx), hot[u.name][0], u) if has else None,
+                     hot[u.name][1], u)
                     for g in ft_groups for u, has, buf, idx in g]
-        late_calls = [(_gatherer(y, buf, idx), hot[u.name][0], u, buf)
+        late_calls = [(_pusher(_gatherer(y, buf, idx), hot[u.name][0], u),
+                       hot[u.name][0], u, buf)
                       for u, _, buf, idx in late]
         step_calls = [(hot[u.name][2], u) for u in all_units]
         # fmi2GetReal + fmi2SetReal + fmi2DoStep calls per step (without loops' sweeps)
         result.calls_per_step = (len(static_calls) + len(ft_calls)
-                                 + sum(1 for x in ft_calls if x[1] is not None)
+                                 + sum(1 for x in ft_calls if x[0] is not None)
                                  + len(late_calls) + len(step_calls))
         check_every = 64
         checked = 0
@@ -439,14 +441,9 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
             if loops:
                 _propagate(p, units, setters, y, t, static_done=True)
             else:
-                for gather, set_, get, u in ft_calls:
-                    if set_ is not None:
-                        if gather():
-                            status = set_()
-                            if status > 1:
-                                u.fail("fmi2SetReal", status, t)
-                        else:
-                            skipped += 1
+                for push, get, u in ft_calls:
+                    if push is not None:
+                        skipped += push(t)
                     status = get()
                     if status > 1:
                         u.fail("fmi2GetReal", status, t)
@@ -469,13 +466,8 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                     if status > 1:
                         u.fail("fmi2SetReal", status, t)
             else:
-                for gather, set_, u, _ in late_calls:
-                    if gather():
-                        status = set_()
-                        if status > 1:
-                            u.fail("fmi2SetReal", status, t)
-                    else:
-                        skipped += 1
+                for push, _, _, _ in late_calls:
+                    skipped += push(t)
             if step_timeout is None:
                 for step, u in step_calls:
                     status = step(t, h, 1)
@@ -572,6 +564,19 @@ def _gatherer(y: np.ndarray, buf: np.ndarray, idx: np.ndarray):
             last[0] = now
             return True
     return gather
+
+
+def _pusher(gather, set_, unit):
+    """``push(t)``: gather a unit's inputs and set them; 1 if they were unchanged and
+    the set was left out, else 0. A failing status raises naming the unit."""
+    def push(t):
+        if not gather():
+            return 1
+        status = set_()
+        if status > 1:
+            unit.fail("fmi2SetReal", status, t)
+        return 0
+    return push
 
 
 def _check_finite(rows: np.ndarray, start: int, stop: int, p: Plan, result) -> None:
