@@ -24,6 +24,7 @@ until a run extracts it into its temporary folder (``"net.ssp!resources/X.fmu"``
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import xml.etree.ElementTree as ET
@@ -36,7 +37,7 @@ from .errors import NetworkError, OutputExistsError
 from .network import Experiment, Formation, Network
 
 __all__ = ["export_ssp", "load_ssp", "fmpy_parameter_set", "NS", "SSP_MEMBER_SEP",
-           "split_member", "read_member"]
+           "split_member", "open_archive", "read_member", "read_zip_member"]
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +83,7 @@ def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
     that would not run is never written. The file appears complete or not at all.
     """
     from .master import plan
-    from .units import FmuCache, interface_of, resolve_fmu
+    from .units import FmuCache, interface_from_model_description, resolve_fmu
     out = Path(out)
     if out.suffix.lower() != ".ssp":
         raise NetworkError(f"{out}: an SSP file must end in .ssp")
@@ -94,8 +95,9 @@ def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
         for name, b in net.blocks.items():
             where = f"block {name!r}"
             paths[name] = resolve_fmu(b.fmu, fmu_dir, where, cache)
-            itfs[name] = interface_of(b.fmu, fmu_dir, cache, where, "fmu")
-            types[name] = _variable_types(cache.model_description(paths[name]))
+            md = cache.model_description(paths[name])
+            itfs[name] = interface_from_model_description(md)
+            types[name] = _variable_types(md)
         plan(net, itfs, "iterate")   # causality and names; a loop is the reader's choice
         members = _resource_names(paths)
         root = _ssd_tree(net, itfs, types, members)
@@ -207,49 +209,61 @@ def split_member(fmu: str) -> Optional[Tuple[Path, str]]:
 
 
 def _check_member_name(member: str, where: str) -> str:
-    p = PurePosixPath(member.replace("\\", "/"))
-    if (not member or p.is_absolute() or ".." in p.parts or ":" in member
-            or member.startswith(("/", "\\"))):
+    from .units import outside_archive
+    if outside_archive(member) or ":" in member:
         raise NetworkError(f"{where}: {member!r} is not a path inside the archive; "
                            "an SSP refers to its FMUs as resources/NAME.fmu")
-    return str(p)
+    return str(PurePosixPath(member.replace("\\", "/")))
 
 
-def read_member(archive: Path, member: str, limit: int, where: str) -> bytes:
-    """One member of a zip, refusing a member that unpacks beyond ``limit`` bytes
+@contextlib.contextmanager
+def open_archive(path: Path, kind: str = "SSP file"):
+    """``zipfile.ZipFile(path)``, its failures as one NetworkError naming the file."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            yield z
+    except zipfile.BadZipFile:
+        raise NetworkError(f"{path}: not a zip archive, so not an {kind}") from None
+    except OSError as exc:
+        raise NetworkError(f"{path}: cannot read the {kind} ({exc})") from None
+
+
+def read_member(archive: Path, member: str, limit: int, where: str,
+                kind: str = "SSP file") -> bytes:
+    """One member of the zip ``archive`` (an ``kind``), within ``limit`` bytes."""
+    with open_archive(archive, kind) as z:
+        return read_zip_member(z, archive, member, limit, where)
+
+
+def read_zip_member(z: zipfile.ZipFile, archive: Path, member: str, limit: int,
+                    where: str) -> bytes:
+    """One member of an open zip, refusing a member that unpacks beyond ``limit`` bytes
     (it is read in chunks, so a lying header does not help a zip bomb)."""
     try:
-        with zipfile.ZipFile(archive) as z:
-            try:
-                info = z.getinfo(member)
-            except KeyError:
-                raise NetworkError(f"{where}: {archive} has no member {member!r}") from None
-            if info.file_size > limit:
-                raise NetworkError(f"{where}: {archive}!{member} unpacks to "
-                                   f"{info.file_size} bytes, over the {limit} byte limit; "
-                                   "refusing it")
-            chunks, total = [], 0
-            try:
-                with z.open(info) as fh:
-                    while True:
-                        chunk = fh.read(1 << 20)
-                        if not chunk:
-                            break
-                        total += len(chunk)
-                        if total > limit:
-                            raise NetworkError(f"{where}: {archive}!{member} unpacks to more "
-                                               f"than {limit} bytes; refusing it")
-                        chunks.append(chunk)
-            except (zipfile.BadZipFile, EOFError, zlib.error) as exc:
-                # zipfile stops at the declared size and then fails the CRC check: a
-                # member whose header lies about its size ends here
-                raise NetworkError(f"{where}: {archive}!{member} is corrupt ({exc}); "
-                                   "refusing it") from None
-            return b"".join(chunks)
-    except zipfile.BadZipFile:
-        raise NetworkError(f"{archive}: not a zip archive, so not an SSP file") from None
-    except OSError as exc:
-        raise NetworkError(f"{archive}: cannot read the SSP file ({exc})") from None
+        info = z.getinfo(member)
+    except KeyError:
+        raise NetworkError(f"{where}: {archive} has no member {member!r}") from None
+    if info.file_size > limit:
+        raise NetworkError(f"{where}: {archive}!{member} unpacks to {info.file_size} "
+                           f"bytes, over the {limit} byte limit; refusing it")
+    chunks, total = [], 0
+    try:
+        with z.open(info) as fh:
+            while True:
+                chunk = fh.read(1 << 20)
+                if not chunk:
+                    break
+                total += len(chunk)
+                if total > limit:
+                    raise NetworkError(f"{where}: {archive}!{member} unpacks to more "
+                                       f"than {limit} bytes; refusing it")
+                chunks.append(chunk)
+    except (zipfile.BadZipFile, EOFError, zlib.error) as exc:
+        # zipfile stops at the declared size and then fails the CRC check: a
+        # member whose header lies about its size ends here
+        raise NetworkError(f"{where}: {archive}!{member} is corrupt ({exc}); "
+                           "refusing it") from None
+    return b"".join(chunks)
 
 
 def parse_xml(data: bytes, where: str) -> ET.Element:
@@ -289,15 +303,11 @@ def load_ssp(path: Path) -> Network:
     if not path.is_file():
         raise NetworkError(f"{path}: no such SSP file")
     from .units import check_members
-    try:
-        with zipfile.ZipFile(path) as z:
-            # we never unpack the whole archive, but refuse one that would be unsafe to
-            check_members(z, path)
-    except zipfile.BadZipFile:
-        raise NetworkError(f"{path}: not a zip archive, so not an SSP file") from None
-    except OSError as exc:
-        raise NetworkError(f"{path}: cannot read the SSP file ({exc})") from None
-    data = read_member(path, SSD_NAME, MAX_XML_BYTES, str(path))
+    with open_archive(path) as z:
+        # we never unpack the whole archive, but refuse one that would be unsafe to
+        check_members(z, path)
+        members = set(z.namelist())
+        data = read_zip_member(z, path, SSD_NAME, MAX_XML_BYTES, str(path))
     where = f"{path}!{SSD_NAME}"
     root = parse_xml(data, where)
     if root.tag != _q("ssd:SystemStructureDescription"):
@@ -307,8 +317,6 @@ def load_ssp(path: Path) -> Network:
     if system is None:
         raise NetworkError(f"{where}: no <ssd:System>")
     net = Network(name=root.get("name") or system.get("name") or path.stem)
-    with zipfile.ZipFile(path) as z:
-        members = set(z.namelist())
     elements = system.find("ssd:Elements", NS)
     if elements is None or not len(elements):
         raise NetworkError(f"{where}: the system has no components")

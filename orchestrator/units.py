@@ -18,7 +18,7 @@ import zipfile
 import zlib
 from dataclasses import dataclass, field
 from functools import partial
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -127,11 +127,8 @@ class FmuCache:
             from fmpy import read_model_description
             from .ssp import parse_xml, read_member
             # fmpy parses with lxml, which expands entities: refuse a DTD first
-            where = f"{path}"
-            if not zipfile.is_zipfile(path):
-                raise NetworkError(f"{path}: not a zip archive, so not an FMU")
-            parse_xml(read_member(path, "modelDescription.xml", MAX_XML_BYTES, where),
-                      f"{path}!modelDescription.xml")
+            parse_xml(read_member(path, "modelDescription.xml", MAX_XML_BYTES, str(path),
+                                  kind="FMU"), f"{path}!modelDescription.xml")
             try:
                 self._md[path] = read_model_description(str(path), validate=False)
             except Exception as exc:   # fmpy raises several types for bad archives
@@ -176,6 +173,13 @@ MAX_TOTAL_BYTES = 2 * 1024 * 1024 * 1024
 MAX_XML_BYTES = 64 * 1024 * 1024
 
 
+def outside_archive(name: str) -> bool:
+    """A member name (or a reference to one) that points out of its archive: empty,
+    absolute, or with a ``..`` part, with either kind of slash."""
+    p = PurePosixPath(name.replace("\\", "/"))
+    return not name or p.is_absolute() or ".." in p.parts or name.startswith(("/", "\\"))
+
+
 def check_members(z: zipfile.ZipFile, source: Path, root: Optional[Path] = None) -> None:
     """Refuse an archive with a member outside ``root`` (absolute or ``..``), a
     symbolic link, a member over ``MAX_MEMBER_BYTES`` or more than ``MAX_TOTAL_BYTES``
@@ -184,8 +188,7 @@ def check_members(z: zipfile.ZipFile, source: Path, root: Optional[Path] = None)
     for info in z.infolist():
         name = info.filename
         dest = (root / name).resolve()
-        if name.startswith(("/", "\\")) or ".." in Path(name).parts or not (
-                dest == root or root in dest.parents):
+        if outside_archive(name) or not (dest == root or root in dest.parents):
             raise NetworkError(f"{source}: member {name!r} would be written outside the "
                                "extraction folder; refusing the archive")
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
