@@ -192,13 +192,12 @@ def cmd_info(args) -> int:
         for o, deps in itf.depends.items():
             print(f"  {o}  <- {', '.join(deps) if deps else '(no feed-through)'}")
         return 0
-    from .master import plan
-    from .units import FmuCache, interface_of
+    from .master import interfaces_of, plan
+    from .units import FmuCache
     net = load_network(target)
     cache = FmuCache()
     try:
-        itfs = {n: interface_of(b.fmu, args.fmu_dir, cache, f"block {n!r}", "fmu")
-                for n, b in net.blocks.items()}
+        itfs = interfaces_of(net, args.fmu_dir, cache)
     finally:
         cache.close()
     p = plan(net, itfs, args.algebraic_loops)
@@ -217,20 +216,19 @@ def cmd_info(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .master import plan
-    from .units import FmuCache, interface_of, resolve_fmu
+    from .master import interfaces_of, plan
+    from .units import FmuCache, resolve_fmu
     from fmpy.validation import validate_fmu
     net = load_network(args.network)
     cache = FmuCache()
     problems = []
     try:
-        itfs = {}
-        for n, b in net.blocks.items():
-            path = resolve_fmu(b.fmu, args.fmu_dir, f"block {n!r}", cache)
-            for pr in validate_fmu(str(path)):
-                problems.append(f"{path.name}: {pr}")
-            itfs[n] = interface_of(b.fmu, args.fmu_dir, cache, f"block {n!r}", "fmu")
-        p = plan(net, itfs, args.algebraic_loops)
+        # each distinct FMU once: the wedge uses 4 files for its 10 blocks
+        paths = {resolve_fmu(b.fmu, args.fmu_dir, f"block {n!r}", cache)
+                 for n, b in net.blocks.items()}
+        for path in sorted(paths):
+            problems += [f"{path.name}: {pr}" for pr in validate_fmu(str(path))]
+        p = plan(net, interfaces_of(net, args.fmu_dir, cache), args.algebraic_loops)
     finally:
         cache.close()
     if p.unconnected:

@@ -33,7 +33,7 @@ from .errors import (NetworkError, OrchestratorError, RunInterrupted, Simulation
 from .network import Network, split_ref
 from .units import FmuCache, FmuUnit, InProcessUnit, Interface, interface_of, resolve_fmu
 
-__all__ = ["Plan", "plan", "simulate", "RunResult"]
+__all__ = ["Plan", "plan", "simulate", "RunResult", "interfaces_of"]
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +59,8 @@ class Plan:
         return order or "(no feed-through blocks)"
 
 
-def _interfaces(net: Network, fmu_dir, cache, backend) -> Dict[str, Interface]:
+def interfaces_of(net: Network, fmu_dir, cache, backend: str = "fmu") -> Dict[str, Interface]:
+    """The interface of every block of ``net``, by instance name."""
     return {name: interface_of(b.fmu, fmu_dir, cache, f"block {name!r}", backend)
             for name, b in net.blocks.items()}
 
@@ -271,7 +272,7 @@ def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
     cache = FmuCache()
     units: Dict[str, object] = {}
     try:
-        interfaces = _interfaces(net, fmu_dir, cache, backend)
+        interfaces = interfaces_of(net, fmu_dir, cache, backend)
         p = plan(net, interfaces, algebraic_loops)
         for u in p.unconnected:
             log.debug("input %s is not connected: it keeps its start value", u)
@@ -400,7 +401,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
         loops = any(len(g) > 1 for g in p.ft_order)
         report_every = max(1, n_steps // 200)
         jacobi = stepping.startswith("jacobi")
-        zeros = np.zeros_like(y) if stepping == "jacobi-zero-start" else None
+        zero_start = stepping == "jacobi-zero-start"
         if jacobi:
             # every input set from the outputs of the previous step, all at once
             late, static, ft_groups, loops = [], all_units, [], False
@@ -459,7 +460,7 @@ def _run(net, p: Plan, units, n_steps, backend, progress, step_timeout,
                 checked = done
             if k == n_steps:
                 break
-            if zeros is not None and k == 0:       # fmpy: every input 0.0 at first
+            if zero_start and k == 0:              # fmpy: every input 0.0 at first
                 for _, set_, u, buf in late_calls:
                     buf.fill(0.0)
                     status = set_()
