@@ -120,22 +120,13 @@ def run_fmpy_ssp(ssp: Path, stop: float, step: float) -> Tuple[List[str], np.nda
     wall = time.perf_counter() - started
     n = int(round((stop - net.experiment.start) / step))
     res = res[:n]                 # time accumulates by +=, which may add one row
-    outputs = set(_output_columns(net))
-    columns = ["time"] + [c for c in res.dtype.names[1:] if c in outputs]
+    # fmpy records every connector; the inputs among them are the wires' ends (inputs
+    # are declared only when wired), the rest are the outputs
+    inputs = {c.dst for c in net.connections}
+    columns = ["time"] + [c for c in res.dtype.names[1:] if c not in inputs]
     rows = np.column_stack([net.experiment.start + step * np.arange(1, len(res) + 1)]
                            + [res[c] for c in columns[1:]])
     return columns, rows, wall
-
-
-def _output_columns(net) -> List[str]:
-    """``instance.output`` of every block, read from the FMUs' model descriptions."""
-    from .units import FmuCache, interface_of
-    cache = FmuCache()
-    try:
-        return [f"{name}.{v}" for name, b in net.blocks.items()
-                for v in interface_of(b.fmu, None, cache, name, "fmu").outputs]
-    finally:
-        cache.close()
 
 
 def run_in_child(peer: str, ssp: Path, stop: float, step: float, out: Path,
