@@ -24,6 +24,31 @@ def run_cli(capsys, *argv):
     return code, out, err
 
 
+def lie_about_size(path, member, size):
+    """Rewrite the zip ``path`` so that ``member`` claims to unpack to ``size`` bytes,
+    in its local header and in its central-directory entry, as a zip bomb would."""
+    import struct
+    import zipfile
+    with zipfile.ZipFile(path) as z:
+        info = z.getinfo(member)
+    raw = bytearray(open(path, "rb").read())
+    lh = info.header_offset
+    assert raw[lh:lh + 4] == b"PK\x03\x04"
+    raw[lh + 22:lh + 26] = struct.pack("<I", size)
+    name, pos = info.filename.encode(), 0
+    while True:
+        pos = raw.find(b"PK\x01\x02", pos)
+        assert pos >= 0, "central directory entry not found"
+        n = struct.unpack("<H", raw[pos + 28:pos + 30])[0]
+        if raw[pos + 46:pos + 46 + n] == name:
+            raw[pos + 24:pos + 28] = struct.pack("<I", size)
+            break
+        pos += 4
+    with open(path, "wb") as fh:
+        fh.write(raw)
+    return path
+
+
 @pytest.fixture(scope="session")
 def fmu_paths():
     """The five FMUs, built once per session (an unchanged source is not rebuilt)."""

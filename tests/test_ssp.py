@@ -249,33 +249,12 @@ def test_a_member_beyond_the_size_limit_is_refused_before_unpacking(kinematic_ss
         simulate(loaded)
     with zipfile.ZipFile(bomb) as z:
         assert z.getinfo("resources/zeros.bin").compress_size < 10_000
-    lying = tmp_path / "lying.ssp"
-    raw = bytearray(bomb.read_bytes())
-    # the central directory says 10 bytes; the stream inflates to 1 MiB
-    with zipfile.ZipFile(bomb) as z:
-        info = z.getinfo("resources/zeros.bin")
-    _patch_sizes(raw, info, 10)
-    lying.write_bytes(bytes(raw))
+    # the directory says 10 bytes; the stream inflates to 1 MiB
+    import shutil
+    from conftest import lie_about_size
+    lying = lie_about_size(shutil.copy(bomb, tmp_path / "lying.ssp"), "resources/zeros.bin", 10)
     with pytest.raises(NetworkError, match=r"zeros.bin is corrupt \(Bad CRC-32"):
         ssp.read_member(lying, "resources/zeros.bin", 1000, "test")
-
-
-def _patch_sizes(raw, info, size):
-    """Overwrite the uncompressed size of ``info`` in its local header and in its
-    central-directory entry, as a zip bomb would."""
-    import struct
-    lh = info.header_offset
-    assert raw[lh:lh + 4] == b"PK\x03\x04"
-    raw[lh + 22:lh + 26] = struct.pack("<I", size)
-    name, pos = info.filename.encode(), 0
-    while True:
-        pos = raw.find(b"PK\x01\x02", pos)
-        assert pos >= 0, "central directory entry not found"
-        n = struct.unpack("<H", raw[pos + 28:pos + 30])[0]
-        if raw[pos + 46:pos + 46 + n] == name:
-            raw[pos + 24:pos + 28] = struct.pack("<I", size)
-            return
-        pos += 4
 
 
 def test_export_and_run_through_the_cli(capsys, tmp_path, fmu_paths):

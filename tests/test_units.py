@@ -87,13 +87,8 @@ def test_an_archive_over_the_total_limit_is_refused(tmp_path, monkeypatch):
 def test_a_member_lying_about_its_size_is_refused(tmp_path):
     # the header says 10 bytes, the stream inflates to 1 MiB: zipfile stops at 10 bytes
     # and fails the CRC check; nothing of it stays on disk
-    import struct
-    fmu = _bomb(tmp_path / "liar.fmu")
-    raw = bytearray(fmu.read_bytes())
-    raw[22:26] = struct.pack("<I", 10)                       # local header
-    cd = raw.find(b"PK\x01\x02")
-    raw[cd + 24:cd + 28] = struct.pack("<I", 10)             # central directory
-    fmu.write_bytes(bytes(raw))
+    from conftest import lie_about_size
+    fmu = lie_about_size(_bomb(tmp_path / "liar.fmu"), "resources/zeros.bin", 10)
     cache = FmuCache()
     try:
         with pytest.raises(NetworkError, match="corrupt archive .*Bad CRC-32"):
