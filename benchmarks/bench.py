@@ -254,8 +254,7 @@ def main(argv=None) -> int:
                   for _ in range(args.repeat)]
         report["floor"] = _floor(floors, report["floor"]["calls_per_step"],
                                  report["floor"].get("sets_skipped_per_run", 0))
-        report["targets"]["master_overhead_le_1.2x_floor"] = \
-            report["floor"]["master_over_floor"] <= 1.2
+        report["targets"] = _targets(report)
         _print(report)
         args.json.write_text(json.dumps(report, indent=2) + "\n")
         return 0 if all(report["targets"].values()) else 1
@@ -297,14 +296,8 @@ def main(argv=None) -> int:
     report["ratios"] = ratios
     report["results"] = _result_differences(saved, net.formation)
     report["scaling"] = _scaling(args.scaling_stop, args.repeat)
-    report["memory"] = _memory(args.memory_stop, c["fmu"])
-    report["targets"] = {
-        "master_overhead_le_1.2x_floor": report["floor"]["master_over_floor"] <= 1.2,
-        "libcosim_ge_2x": ratios["libcosim_over_fmu"] >= 2.0,
-        "fmpy_ssp_ge_3x": ratios["fmpy_ssp_over_fmu"] >= 3.0,
-        "fmu_le_3x_inprocess": ratios["fmu_over_inprocess"] <= 3.0,
-        "scaling_linear_r2_ge_0.99": report["scaling"]["r2"] >= 0.99,
-    }
+    report["memory"] = _memory(args.memory_stop, c["fmu"], args.stop)
+    report["targets"] = _targets(report)
     report["quick"] = args.quick
     _print(report)
     args.json.write_text(json.dumps(report, indent=2) + "\n")
@@ -317,6 +310,17 @@ def main(argv=None) -> int:
               "the full run only)")
         return 0
     return 0 if all(report["targets"].values()) else 1
+
+
+def _targets(r: dict) -> dict:
+    """The issue's targets, judged on a report."""
+    return {
+        "master_overhead_le_1.2x_floor": r["floor"]["master_over_floor"] <= 1.2,
+        "libcosim_ge_2x": r["ratios"]["libcosim_over_fmu"] >= 2.0,
+        "fmpy_ssp_ge_3x": r["ratios"]["fmpy_ssp_over_fmu"] >= 3.0,
+        "fmu_le_3x_inprocess": r["ratios"]["fmu_over_inprocess"] <= 3.0,
+        "scaling_linear_r2_ge_0.99": r["scaling"]["r2"] >= 0.99,
+    }
 
 
 def _floor(floors, calls_per_step: int, skipped: int) -> dict:
@@ -382,9 +386,10 @@ def _scaling(stop: float, repeat: int) -> dict:
             "r2": float(r2)}
 
 
-def _memory(stop: float, short: dict) -> dict:
+def _memory(stop: float, short: dict, short_stop: float) -> dict:
     long = run_child("ours", "--backend", "fmu", "--stop", stop)
-    return {"short": {"stop_s": None, "rows": short["rows"], "peak_mib": short["peak_mib"]},
+    return {"short": {"stop_s": short_stop, "rows": short["rows"],
+                      "peak_mib": short["peak_mib"]},
             "long": {"stop_s": stop, "rows": long["rows"], "rows_mib": long["rows_mib"],
                      "peak_mib": long["peak_mib"], "wall_s": long["wall_s"]},
             "peak_growth_mib": long["peak_mib"] - short["peak_mib"]}
