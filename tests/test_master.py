@@ -125,7 +125,9 @@ def test_an_unchanged_input_is_not_set_again(fmu_paths, backend):
     net.add("i", "WmrPlant")
     net.connect("disturbance.rho", "i.rho")
     r = simulate(net, backend=backend)
-    assert r.sets_skipped == 100 - 2          # set at t = 0 and when the step arrives
+    # an FMU's input is set at t = 0 and when the step arrives; a plain block's inputs
+    # are set at every step (cheaper than comparing them)
+    assert r.sets_skipped == (100 - 2 if backend == "fmu" else 0)
     x = r.column("i.x")
     t = r.column("time")
     np.testing.assert_allclose(x, 0.1 * np.clip(t - 0.5, 0, None), rtol=0, atol=1e-12)
@@ -142,3 +144,47 @@ def test_at_a_coarse_step_zero_delay_holds_the_formation_where_jacobi_diverges()
     with pytest.raises(SimulationError, match=r"^l_ctrl\.e_L = .* past its bound 10 at "
                                               r"t = 6\.7 s .* the follower has diverged"):
         simulate(net, backend="inprocess", stepping="jacobi")
+
+
+ONE_INPUT_BLOCK = '''
+from blocks import Block, Input, Output
+
+
+class Integrator(Block):
+    """y = u at once; s = the integral of u, one forward step per communication step."""
+    INPUTS = (Input("u", 0.0, "1", "input"),)
+    OUTPUTS = (Output("y", "1", "the input", ("u",)), Output("s", "1", "its integral"))
+
+    def _reset(self, start_time):
+        self.s = 0.0
+
+    def _evaluate(self):
+        return (self.u, self.s)
+
+    def _advance(self, t, h):
+        self.s += self.u * h
+'''
+
+
+@pytest.mark.parametrize("connected", ["the only input", "one of two"])
+def test_a_plain_block_gets_each_input_value_of_the_same_time_point(tmp_path, connected):
+    # in process, a block's inputs are set straight from the outputs at every step:
+    # a block with one input (its whole input list), and with one input of two wired
+    src = ONE_INPUT_BLOCK
+    if connected == "one of two":
+        src = src.replace('INPUTS = (Input("u", 0.0, "1", "input"),)',
+                          'INPUTS = (Input("w", 7.0, "1", "unwired"), '
+                          'Input("u", 0.0, "1", "input"))')
+    (tmp_path / "integrator.py").write_text(src)
+    net = Network(name="one-input")
+    net.experiment.stop, net.experiment.step = 1.0, 0.01
+    net.add("disturbance", "StepDisturbance", t_1=0.5, a_1=0.1)
+    net.add("g", f"{tmp_path / 'integrator.py'}:Integrator")
+    net.connect("disturbance.rho", "g.u")
+    r = simulate(net, backend="inprocess")
+    rho, y, s = r.column("disturbance.rho"), r.column("g.y"), r.column("g.s")
+    assert rho[-1] == 0.1 and rho[0] == 0.0
+    np.testing.assert_array_equal(y, rho)
+    expected = np.concatenate([[0.0], np.cumsum(rho[:-1] * 0.01)])
+    np.testing.assert_allclose(s, expected, rtol=0, atol=1e-15)
+    assert r.sets_skipped == 0

@@ -18,6 +18,7 @@ import collections
 import ctypes
 import logging
 import math
+import operator
 import os
 import re
 import tempfile
@@ -673,6 +674,46 @@ class InProcessUnit:
             block.invalidate()
             return 0
         return set_, buf
+
+    def pusher(self, names: Sequence[str], values, cols: Sequence[int]):
+        """A call that sets the inputs ``names`` to ``values[cols]`` (the master's
+        array of outputs) straight away: no buffer between, and no check whether they
+        changed, since setting a plain block's inputs costs less than comparing them
+        (a block's outputs are a function of its state and inputs, so setting a value
+        again only makes it evaluate them again)."""
+        block = self.block
+        names = list(names)
+        cols = list(cols)
+        pick = operator.itemgetter(*cols)
+        if names == [i.name for i in self.cls.INPUTS]:
+            set_inputs = block.set_inputs          # every input, in order: one call
+            if len(cols) == 1:
+                c = cols[0]
+
+                def push():
+                    set_inputs((values[c],))
+                    return 0
+            else:
+                def push():
+                    set_inputs(pick(values))
+                    return 0
+            return push
+        invalidate = block.invalidate
+        if len(cols) == 1:
+            name, c = names[0], cols[0]
+
+            def push():
+                setattr(block, name, values[c])
+                invalidate()
+                return 0
+            return push
+
+        def push():
+            for name, value in zip(names, pick(values)):
+                setattr(block, name, value)
+            invalidate()
+            return 0
+        return push
 
     def stepper(self):
         block, name = self.block, self.name

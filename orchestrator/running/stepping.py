@@ -15,7 +15,10 @@ argument and returns an FMI status, so the master's loop is the same for all:
 0/1, Enumeration) in one float64 array in column order, Strings in a list. Its
 ``reads`` and ``writes`` build the typed, batched FMI calls of one visit on
 preallocated ctypes arrays; a write whose values did not change since its last call
-is left out (FMI keeps an input's value until it is set).
+is left out (FMI keeps an input's value until it is set). A unit that offers
+``pusher(names, values, cols)`` (a plain block run in process) gets its Real inputs
+straight from the array of outputs, set at every call: for it the comparison would
+cost more than the set.
 """
 from __future__ import annotations
 
@@ -125,14 +128,19 @@ class Values:
         """Set the inputs ``names`` of ``unit`` from their wires' sources (``zero``:
         to 0, false or the empty text)."""
         itf = unit.interface
+        direct = getattr(unit, "pusher", None)     # a plain block: set straight away
         calls = []
         for typ, ins in _group(names, itf.inputs).items():
-            set_, buf = unit.writer(typ, ins)
             what = f"fmi2Set{typ}"
+            srcs = [self.sched.sources[(unit.name, i)] for i in ins]
+            if direct is not None and typ == "Real" and not zero:
+                cols = [self.num[f"{s}.{o}"] for s, o in srcs]
+                calls.append((direct(ins, self.yc, cols), unit, what))
+                continue
+            set_, buf = unit.writer(typ, ins)
             if zero:
                 calls.append((self._zero(set_, buf, typ), unit, what))
                 continue
-            srcs = [self.sched.sources[(unit.name, i)] for i in ins]
             if typ == "String":
                 cols = [self.str[f"{s}.{o}"] for s, o in srcs]
                 calls.append((self._push_strings(set_, buf, cols), unit, what))
