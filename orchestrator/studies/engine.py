@@ -313,6 +313,22 @@ def _task(study: Study, run: Run, nets: dict, digest: Optional[str], shipped: di
             "shipped": shipped.get(c, {}) if digest else {}, "keep_rows": keep_rows}
 
 
+#: Dask settings of the local cluster's workers. A run holds the GIL from start to end,
+#: so every wake-up of a worker's event loop thread takes it from the run. Dask's
+#: statistical profiler samples the stacks each 10 ms (14 % of an in-process run, 37 %
+#: of an FMU one): off. The event loop's health tick (20 ms), the system monitor
+#: (500 ms, the dashboard's graphs) and the memory monitor (100 ms, the spill and pause
+#: checks) together took 3.5 % of the worker's CPU time from its runs: 1 s, 2 s and
+#: 500 ms. For a cluster started by hand the same as environment variables
+#: (docs/studies.md).
+WORKER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.worker.memory.monitor-interval": "500ms",
+}
+
+
 def _client(scheduler: Optional[str], workers: Optional[int]):
     from distributed import Client, LocalCluster
     if not logging.getLogger("formation_cosim").isEnabledFor(logging.INFO):
@@ -334,11 +350,7 @@ def _client(scheduler: Optional[str], workers: Optional[int]):
     if n < 1:
         raise StudyError(f"--workers {n}: need at least 1")
     import dask
-    # Dask's statistical profiler samples every worker's stacks each 10 ms, and takes
-    # the GIL from the run to do it (14 % of an in-process run, 37 % of an FMU one):
-    # off for the cluster made here (for one started by hand:
-    # DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False, docs/studies.md)
-    with dask.config.set({"distributed.worker.profile.enabled": False}):
+    with dask.config.set(WORKER_CONFIG):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
                                dashboard_address=":0", silence_logs=logging.ERROR)
     return Client(cluster), cluster

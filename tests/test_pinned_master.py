@@ -1,0 +1,340 @@
+"""The master's own promises, pinned on plain blocks run in process (no FMU build):
+the grid of time points and steps, the rows in chunks, each way a run ends and the
+line it ends with, the options and their refusals."""
+from __future__ import annotations
+
+import math
+import signal
+
+import numpy as np
+import pytest
+
+from orchestrator.errors import NetworkError, RunInterrupted, SimulationError
+from orchestrator.networks.network import Network
+from orchestrator.running import master as master_mod
+from orchestrator.running.master import DIVERGENCE_BOUND, RunOptions, simulate
+from orchestrator.running.observers import CHUNK_ROWS, Observer
+
+BLOCKS = '''
+import math
+import signal
+import time
+
+from blocks import Block, Input, Output, Param
+
+
+class Clock(Block):
+    """Outputs the time point it was stepped to and the step it was given."""
+    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: a fault"),
+                  Param("mode", 0.0, "1", "0 raise in step, 1 nan, 2 sleep, 3 SIGINT, "
+                                           "4 raise in evaluate, 5 counter"),)
+    OUTPUTS = (Output("t", "s", "the time point"), Output("h", "s", "the last step"),
+               Output("y", "1", "t, or a fault"), Output("guard_hits", "1", "a counter"))
+
+    def _reset(self, start_time):
+        self.now, self.last_h, self.hits = start_time, 0.0, 0.0
+
+    def _bad(self):
+        return self.now >= self.bad_at - 1e-12
+
+    def _evaluate(self):
+        y = self.now
+        if self._bad() and self.mode == 1:
+            y = math.nan
+        if self._bad() and self.mode == 4:
+            raise ValueError("no output here")
+        return (self.now, self.last_h, y, self.hits)
+
+    def _advance(self, t, h):
+        if self._bad():
+            if self.mode == 0:
+                raise RuntimeError("boom")
+            if self.mode == 2:
+                time.sleep(0.25)
+            if self.mode == 3:
+                signal.raise_signal(signal.SIGINT)
+            if self.mode == 5:
+                self.hits += 1.0
+        self.now, self.last_h = t + h, h
+
+
+class Follow(Block):
+    """e_L = u (a follower's error, for the bounds), y = 2 u."""
+    INPUTS = (Input("u", 0.0, "1", "input"),)
+    OUTPUTS = (Output("e_L", "m", "the input", ("u",)), Output("y", "1", "twice it", ("u",)))
+
+    def _reset(self, start_time):
+        pass
+
+    def _evaluate(self):
+        return (self.u, 2.0 * self.u)
+
+    def _advance(self, t, h):
+        pass
+'''
+
+
+@pytest.fixture
+def blocks(tmp_path):
+    path = tmp_path / "pinned_blocks.py"
+    path.write_text(BLOCKS)
+    return path
+
+
+def clock_net(blocks, stop=1.0, step=0.1, start=0.0, **params):
+    net = Network(name="clock")
+    net.experiment.start, net.experiment.stop, net.experiment.step = start, stop, step
+    net.add("c", f"{blocks}:Clock", **params)
+    net.add("f", f"{blocks}:Follow")
+    net.connect("c.y", "f.u")
+    return net
+
+
+# -- the grid ------------------------------------------------------------------------
+def test_rows_are_on_the_grid_and_each_step_is_the_difference_of_two_grid_points(blocks):
+    # start 0.25, h = 0.001, 1300 steps: over two chunks of rows, and times that are
+    # not sums of h (t_k = t_0 + k h, the step t_k+1 - t_k, as fmpy takes them)
+    t0, h, n = 0.25, 0.001, 1300
+    assert n + 1 > 2 * CHUNK_ROWS
+    net = clock_net(blocks, stop=t0 + n * h, step=h, start=t0)
+    r = simulate(net, backend="inprocess")
+    grid = np.array([t0 + k * h for k in range(n + 1)])
+    assert r.status == "ok" and r.steps == n and r.recorded == n + 1 == len(r.rows)
+    assert np.array_equal(r.column("time"), grid)
+    assert np.array_equal(r.column("c.t"), grid)              # stepped to t_k+1 exactly
+    assert np.array_equal(r.column("c.h")[1:], np.diff(grid))
+    assert r.column("c.h")[0] == 0.0
+    # the follower sees the clock of the same time point (zero delay)
+    assert np.array_equal(r.column("f.e_L"), grid) and np.array_equal(r.column("f.y"), 2 * grid)
+    assert r.columns == ["c.t", "c.h", "c.y", "c.guard_hits", "f.e_L", "f.y"]
+    assert r.backend == "inprocess" and r.stepping == "zero-delay"
+    assert r.wall_s >= r.loop_s > 0.0 and r.warnings == [] and r.reason in ("", None)
+
+
+def test_jacobi_gives_the_follower_the_clock_of_the_step_before(blocks):
+    r = simulate(clock_net(blocks), backend="inprocess", stepping="jacobi")
+    t = r.column("time")
+    assert r.stepping == "jacobi"
+    assert r.column("f.e_L")[0] == 0.0                   # the initialization's values
+    np.testing.assert_array_equal(r.column("f.e_L")[1:], t[:-1])
+    z = simulate(clock_net(blocks), backend="inprocess", stepping="jacobi-zero-start")
+    np.testing.assert_array_equal(z.column("f.e_L"), r.column("f.e_L"))
+    # per step: zero delay reads c, sets f, reads f, steps both; Jacobi reads both,
+    # sets f, steps both
+    d = simulate(clock_net(blocks), backend="inprocess")
+    assert (d.calls_per_step, r.calls_per_step) == (5, 5)
+
+
+def test_progress_is_told_after_each_chunk_and_at_the_end(blocks):
+    seen = []
+    n = 1300
+    simulate(clock_net(blocks, stop=n * 0.001, step=0.001), backend="inprocess",
+             progress=lambda k, total: seen.append((k, total)))
+    chunks = [min((j + 1) * CHUNK_ROWS, n + 1) - 1 for j in range(math.ceil((n + 1) / CHUNK_ROWS))]
+    assert seen == [(k, n) for k in chunks] + [(n, n)]
+
+
+def test_without_rows_in_memory_an_observer_still_gets_every_row_once(blocks):
+    class Count(Observer):
+        def __init__(self):
+            self.firsts, self.rows = [], []
+
+        def record(self, rows, first):
+            self.firsts.append(first)
+            self.rows.append(rows.copy())
+
+    obs = Count()
+    n = 1100
+    net = clock_net(blocks, stop=n * 0.001, step=0.001)
+    r = master_mod.Master(net, RunOptions(backend="inprocess", keep_rows=False,
+                                          observers=[obs])).run()
+    assert len(r.rows) == 0 and r.recorded == n + 1 and r.steps == n
+    assert obs.firsts == [0, CHUNK_ROWS, 2 * CHUNK_ROWS]
+    rows = np.concatenate(obs.rows)
+    assert np.array_equal(rows[:, 0], [k * 0.001 for k in range(n + 1)])
+
+
+# -- how a run ends ---------------------------------------------------------------------
+def test_a_block_that_raises_in_its_step_ends_the_run_with_the_rows_until_then(blocks):
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks, bad_at=0.5, mode=0), backend="inprocess")
+    r = e.value.result
+    assert str(e.value) == "instance 'c': step at t = 0.5 s failed: RuntimeError('boom')"
+    assert r.status == "failed" and r.reason == str(e.value)
+    assert len(r.rows) == 6 and r.recorded == 6 and r.steps == 5
+    assert r.rows[-1, 0] == 0.5
+
+
+def test_a_block_that_raises_reading_its_outputs_names_the_time_and_the_error(blocks):
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks, bad_at=0.3, mode=4), backend="inprocess")
+    assert str(e.value) == "at t = 0.3 s: ValueError: no output here"
+    assert e.value.result.reason == str(e.value) and len(e.value.result.rows) == 3
+
+
+def test_a_nan_stops_the_run_at_its_row_naming_the_first_column_it_is_in(blocks):
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks, bad_at=0.3, mode=1), backend="inprocess")
+    r = e.value.result
+    # c.y is computed before f.e_L and f.y, which only follow from it
+    assert str(e.value) == ("c.y is nan at t = 0.3 s (step k = 3): the run was stopped "
+                            "there")
+    assert len(r.rows) == 4 and math.isnan(r.column("c.y")[-1])
+    assert r.status == "failed" and r.reason == str(e.value)
+
+
+def test_a_step_over_its_time_limit_ends_the_run(blocks):
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks, bad_at=0.2, mode=2), backend="inprocess",
+                 step_timeout=0.1)
+    assert str(e.value) == ("instance 'c': fmi2DoStep at t = 0.2 s took longer than the "
+                            "per-step limit of 0.1 s")
+    assert len(e.value.result.rows) == 3
+    # the same steps within a longer limit run to the end
+    r = simulate(clock_net(blocks, bad_at=0.9, mode=2), backend="inprocess", step_timeout=5)
+    assert r.status == "ok" and r.steps == 10
+
+
+def test_a_signal_during_a_step_ends_the_run_at_that_step_with_its_rows(blocks):
+    with pytest.raises(RunInterrupted) as e:
+        simulate(clock_net(blocks, bad_at=0.4, mode=3), backend="inprocess")
+    r = e.value.result
+    assert e.value.exit_code == 128 + signal.SIGINT
+    assert str(e.value) == ("interrupted by the user at t = 0.4 s; the 5 rows computed "
+                            "until then are kept")
+    assert r.status == "failed" and r.reason == str(e.value) and len(r.rows) == 5
+
+
+def test_a_bound_stops_the_run_at_the_row_past_it_or_is_flagged(blocks):
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks), backend="inprocess", limits={"f.y": 0.9})
+    assert str(e.value) == ("f.y = 1 is past its bound 0.9 at t = 0.5 s (step k = 5); "
+                            "the run was stopped there (pass --on-limit flag to continue)")
+    assert len(e.value.result.rows) == 6
+    r = simulate(clock_net(blocks), backend="inprocess", limits={"f.y": 0.9},
+                 on_limit="flag")
+    assert r.status == "ok" and r.steps == 10
+    assert r.warnings == ["f.y = 1 is past its bound 0.9 at t = 0.5 s (step k = 5)"]
+
+
+def test_a_bound_on_an_e_L_says_the_follower_diverged(blocks):
+    with pytest.raises(SimulationError, match=r"^f\.e_L = 0\.7 is past its bound 0\.65 at "
+                                              r"t = 0\.7 s \(step k = 7\): the follower has "
+                                              r"diverged; the run was stopped there"):
+        simulate(clock_net(blocks), backend="inprocess", limits={"f.e_L": 0.65})
+
+
+def test_a_nan_and_a_bound_on_one_row_report_the_nan(blocks):
+    with pytest.raises(SimulationError, match=r"^c\.y is nan at t = 0\.3 s"):
+        simulate(clock_net(blocks, bad_at=0.3, mode=1), backend="inprocess",
+                 limits={"c.t": 0.25})
+    # a bound passed before the nan: the bound
+    with pytest.raises(SimulationError, match=r"^c\.t = 0\.3 is past its bound 0\.25"):
+        simulate(clock_net(blocks, bad_at=0.4, mode=1), backend="inprocess",
+                 limits={"c.t": 0.25})
+
+
+def test_a_bound_passed_then_a_failure_in_the_same_chunk_says_both(blocks):
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks, bad_at=0.6, mode=0), backend="inprocess",
+                 limits={"f.y": 0.5})
+    assert str(e.value) == (
+        "f.y = 0.6 is past its bound 0.5 at t = 0.3 s (step k = 3); the run was stopped "
+        "there (pass --on-limit flag to continue); then instance 'c': step at t = 0.6 s "
+        "failed: RuntimeError('boom')")
+    assert len(e.value.result.rows) == 4
+
+
+def test_a_rising_guard_counter_stops_the_run_naming_the_block_and_time(blocks):
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks, bad_at=0.4, mode=5), backend="inprocess")
+    assert str(e.value) == (
+        "c: |b| < b_min at t = 0.5 s (step k = 5): the b = 0 singularity guard lifted b; "
+        "the run was stopped there (pass --on-limit flag to continue)")
+    r = simulate(clock_net(blocks, bad_at=0.4, mode=5), backend="inprocess", on_limit="flag")
+    assert r.warnings == ["c: |b| < b_min at t = 0.5 s (step k = 5): the b = 0 "
+                          "singularity guard lifted b"]
+
+
+def test_a_limit_on_a_column_the_network_has_not_is_refused(blocks):
+    with pytest.raises(NetworkError) as e:
+        simulate(clock_net(blocks), backend="inprocess", limits={"g.y": 1.0})
+    assert str(e.value) == ("--limit g.y=1.0: no numeric output 'g.y' in the network; use "
+                            "INSTANCE.OUTPUT, for example j_ctrl.e_L")
+
+
+def test_each_follower_of_a_formation_is_bound_by_the_divergence_bound():
+    from orchestrator.networks.formation import preset
+    net = preset("kinematic", "sbsmc")
+    net.experiment.stop = 0.1
+    m = master_mod.Master(net, RunOptions(backend="inprocess"))
+    m.run()
+    bounds = {c: (b, meaning) for c, b, meaning in m.limits.bounds}
+    assert bounds == {f"{f}_ctrl.e_L": (DIVERGENCE_BOUND, "the follower has diverged")
+                      for f in ("j", "k", "l")}
+    assert DIVERGENCE_BOUND == 10.0
+    assert [c for c, _ in m.limits.counters] == [f"{r}_ctrl.guard_hits" for r in "ijkl"]
+    assert m.limits.stop is True
+
+
+# -- the options -----------------------------------------------------------------------
+@pytest.mark.parametrize("field, value, message", [
+    ("backend", "gpu", "unknown backend 'gpu': use fmu or inprocess"),
+    ("stepping", "gauss", "unknown stepping 'gauss': use zero-delay or jacobi or "
+                          "jacobi-zero-start"),
+    ("on_limit", "warn", "on_limit = 'warn': use stop or flag"),
+    ("algebraic_loops", "solve", "algebraic_loops = 'solve': use refuse or iterate"),
+    ("step_timeout", 0, "--step-timeout 0: give a positive number of seconds"),
+    ("step_timeout", -1.0, "--step-timeout -1.0: give a positive number of seconds"),
+    ("step_timeout", math.inf, "--step-timeout inf: give a positive number of seconds"),
+    ("step_timeout", math.nan, "--step-timeout nan: give a positive number of seconds"),
+    ("step_timeout", "1", "--step-timeout '1': give a positive number of seconds"),
+    ("limits", {"f.y": 0}, "--limit f.y=0: the bound must be a positive number"),
+    ("limits", {"f.y": -2.0}, "--limit f.y=-2.0: the bound must be a positive number"),
+    ("limits", {"f.y": math.inf}, "--limit f.y=inf: the bound must be a positive number"),
+    ("limits", {"f.y": math.nan}, "--limit f.y=nan: the bound must be a positive number"),
+    ("limits", {"f.y": True}, "--limit f.y=True: the bound must be a positive number"),
+    ("limits", {"f.y": "1"}, "--limit f.y=1: the bound must be a positive number"),
+])
+def test_each_bad_option_is_refused_in_one_line(field, value, message):
+    with pytest.raises(NetworkError) as e:
+        RunOptions(**{field: value}).check()
+    assert str(e.value) == message
+
+
+@pytest.mark.parametrize("field, value", [
+    ("backend", "fmu"), ("backend", "inprocess"), ("stepping", "zero-delay"),
+    ("stepping", "jacobi"), ("stepping", "jacobi-zero-start"), ("on_limit", "stop"),
+    ("on_limit", "flag"), ("algebraic_loops", "refuse"), ("algebraic_loops", "iterate"),
+    ("step_timeout", None), ("step_timeout", 1e-6), ("step_timeout", 3),
+    ("limits", {"f.y": 1e-9}), ("limits", {"f.y": 2}),
+])
+def test_each_good_option_is_taken(field, value):
+    RunOptions(**{field: value}).check()
+
+
+def test_simulate_passes_each_argument_to_its_option(monkeypatch):
+    got = []
+
+    class Capture:
+        def __init__(self, net, opts):
+            got.append(opts)
+
+        def run(self):
+            return "ran"
+
+    monkeypatch.setattr(master_mod, "Master", Capture)
+    progress = print
+    assert simulate("net", "inprocess", "dir", "iterate", progress, 2.5, "jacobi",
+                    {"a.b": 1.0}, "flag") == "ran"
+    o = got[0]
+    assert (o.backend, o.fmu_dir, o.algebraic_loops, o.progress, o.step_timeout,
+            o.stepping, o.limits, o.on_limit) == ("inprocess", "dir", "iterate", progress,
+                                                  2.5, "jacobi", {"a.b": 1.0}, "flag")
+    assert o.keep_rows is True and o.isolate is False and o.observers == []
+    assert RunOptions() == RunOptions("fmu", None, "refuse", "zero-delay", None, {},
+                                      "stop", None, [], True, False)
+    mine = RunOptions(backend="inprocess")
+    assert simulate("net", options=mine) == "ran" and got[1] is mine
+    simulate("net")
+    assert got[2].limits == {} and got[2].backend == "fmu"
