@@ -194,6 +194,10 @@ def test_a_window_of_no_length_has_no_rate():
     t = np.array([5.0, 5.0, 5.0, 5.0])
     c = chattering(t, np.array([0.0, 1.0, 0.0, 1.0]), 0.0)
     assert math.isnan(c["tv_per_s"]) and c["sign_changes"] == 2
+    # no step, no frequencies: every bin but 0 counts as high; a cosine at bin 1 is all
+    # high-frequency power (were bin 1 left out, none would be)
+    c = chattering(t, np.array([1.0, 0.0, -1.0, 0.0]), 0.0)
+    assert c["hf_power_ratio"] == 1.0 and c["sign_changes"] == 1
 
 
 def test_metric_columns_of_a_formation():
@@ -336,3 +340,69 @@ def test_metrics_read_in_pieces_equal_those_of_whole_columns(n):
     assert whole["leader_final"] == pytest.approx(
         math.hypot(cols["reference.x"][-1] - cols["i.x"][-1],
                    cols["reference.y"][-1] - cols["i.y"][-1]), rel=1e-15)
+
+
+def _one_follower(n, v, dt=0.005):
+    """The columns of a leader i and one follower j, zero but for j's v and the time."""
+    from orchestrator.analysis.metrics import metric_columns
+    formation = Formation("reference", "i", {"j": "i"})
+    cols = {c: np.zeros(n) for c in metric_columns(formation)}
+    cols["time"] = np.arange(n) * dt
+    cols["j_ctrl.v"] = v
+    return formation, cols
+
+
+def _share(x, dt):
+    p = np.abs(np.fft.rfft(x)) ** 2
+    return p[np.fft.rfftfreq(len(x), dt) > HF_CUTOFF_HZ].sum() / p[1:].sum()
+
+
+@pytest.mark.parametrize("n", [1000, 1001])
+def test_a_large_offset_is_removed_before_the_spectrum_whatever_the_pieces(n):
+    # v = 1e12 + 0.001 ((-1)^k + sin(2 pi t)), rounded to the ulps of 1e12 (1.2e-4;
+    # 1001 rows: the odd length, whose spectrum is taken whole): the mean must come off
+    # exactly, or the FFT's rounding of 1e12 (1e-4 a sample) swamps the signal. The
+    # share is that of the signal alone, for any piece size (the mean is summed over
+    # the pieces)
+    k = np.arange(n)
+    signal = 0.001 * (-1.0) ** k + 0.001 * np.sin(2 * np.pi * k / 200)
+    v = 1e12 + signal
+    formation, cols = _one_follower(n, v)
+    want = _share(v - 1e12, 0.005)
+    assert 0.05 < want < 0.95
+    for size in (n, 7, 300):
+        got = formation_metrics(lambda c: cols[c], formation, 0.0,
+                                chunks=lambda c: [cols[c][a:a + size] for a in range(0, n, size)])
+        assert got["chattering"]["j"]["v"]["hf_power_ratio"] == pytest.approx(want, rel=1e-6), size
+
+
+def test_the_nyquist_bin_of_a_long_window_is_counted():
+    # 4096 rows: the half spectra have m = 2048, and the bins are summed in blocks of
+    # 2048, so the Nyquist bin (k = m) is a block of its own. A tone at bin 8 (0.39 Hz,
+    # |X|^2 = (2 n / 2)^2) and the alternation at Nyquist (100 Hz, |X|^2 = n^2): 1/2
+    n = 4096
+    k = np.arange(n)
+    u = 2.0 * np.cos(2 * np.pi * 8 * k / n) + (-1.0) ** k
+    c = chattering(np.arange(n) * 0.005, u, 0.0)
+    assert c["hf_power_ratio"] == pytest.approx(0.5, rel=1e-9)
+
+
+def test_when_no_bin_is_above_the_cutoff_the_share_is_zero():
+    # h = 0.1 s: the Nyquist frequency is 5 Hz, not above the 5 Hz cutoff
+    n = 100
+    k = np.arange(n)
+    u = np.cos(2 * np.pi * 3 * k / n) + (-1.0) ** k
+    assert chattering(np.arange(n) * 0.1, u, 0.0)["hf_power_ratio"] == 0.0
+    # h = 0.099 s: it is (5.05 Hz), and holds n^2 of n^2 + (n / 2)^2: 4/5
+    assert chattering(np.arange(n) * 0.099, u, 0.0)["hf_power_ratio"] == pytest.approx(
+        0.8, rel=1e-9)
+
+
+def test_a_diverged_leader_gives_an_infinite_error_and_no_warning():
+    import warnings
+    formation, cols = _one_follower(4, np.zeros(4))
+    cols["i.x"] = np.array([0.0, 1e200, 1e200, 1e200])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m = formation_metrics(lambda c: cols[c], formation, 0.0)
+    assert m["leader_rms"] == math.inf and m["leader_final"] == 1e200
