@@ -63,12 +63,31 @@ def _label(name: str) -> str:
     return name.upper() if name else "runs"
 
 
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+
+
+def _styles(groups) -> Dict[str, dict]:
+    """A controller's colour as in every other figure (``registry.colors``: SBSMC black,
+    AFSBSMC red ...) and a marker of its own, so lines that coincide both show."""
+    from blocks import registry
+    keys = registry.controller_keys()
+    names = {g: keys.get(g.lower(), g) for g in groups}
+    try:
+        colors = registry.colors(list(dict.fromkeys(names.values())))
+    except Exception:  # noqa: BLE001 - a name the registry cannot place: matplotlib's
+        colors = {}
+    return {g: {"color": colors.get(names[g]), "marker": _MARKERS[k % len(_MARKERS)]}
+            for k, g in enumerate(groups)}
+
+
 def _against(study: Study, rows, factor: str, folder: Path) -> Path:
     metrics = _metrics(rows, bool(study.randoms))
     fig, axes = plt.subplots(1, len(metrics), figsize=(4.6 * len(metrics), 3.6), squeeze=False)
     fig.subplots_adjust(wspace=0.4)
+    groups = _groups(rows)
+    styles = _styles(groups)
     for ax, m in zip(axes[0], metrics):
-        for ctrl, group in _groups(rows).items():
+        for ctrl, group in groups.items():
             xs = sorted({float(r[factor]) for r in group})
             med, lo, hi, bad = [], [], [], []
             for x in xs:
@@ -80,7 +99,7 @@ def _against(study: Study, rows, factor: str, folder: Path) -> Path:
                 med.append(np.median(ok) if len(ok) else np.nan)
                 lo.append(np.percentile(ok, _BAND[0]) if len(ok) else np.nan)
                 hi.append(np.percentile(ok, _BAND[1]) if len(ok) else np.nan)
-            line, = ax.plot(xs, med, marker="o", ms=3, label=_label(ctrl))
+            line, = ax.plot(xs, med, ms=4, mfc="none", label=_label(ctrl), **styles[ctrl])
             if any(h > l_ for h, l_ in zip(hi, lo) if np.isfinite(h) and np.isfinite(l_)):
                 ax.fill_between(xs, lo, hi, color=line.get_color(), alpha=0.2, lw=0)
             if bad:
@@ -155,10 +174,12 @@ def _distributions(study: Study, rows, folder: Path) -> Path:
 def _tradeoff(study: Study, rows, folder: Path) -> Path:
     fig, ax = plt.subplots(figsize=(5.2, 4.0))
     x_col, y_col = "chattering.followers.v.tv_per_s", "rms.mean.L"
-    for ctrl, group in _groups(rows).items():
+    groups = _groups(rows)
+    styles = _styles(groups)
+    for ctrl, group in groups.items():
         ok = [r for r in group if r["status"] == "ok"]
-        ax.plot([_value(r, x_col) for r in ok], [_value(r, y_col) for r in ok], "o", ms=3,
-                alpha=0.7, label=_label(ctrl))
+        ax.plot([_value(r, x_col) for r in ok], [_value(r, y_col) for r in ok], ls="none",
+                ms=3, alpha=0.7, label=_label(ctrl), **styles[ctrl])
     xs = [_value(r, x_col) for r in rows if r["status"] == "ok"]
     xs = [x for x in xs if np.isfinite(x)]
     if xs and min(xs) > 0 and max(xs) / min(xs) > 50:
