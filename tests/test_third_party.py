@@ -191,6 +191,79 @@ def test_5_a_unit_with_inputs_that_feed_through_and_one_that_does_not(fmu):
     assert x[-1] != x[0]
 
 
+def string_at(result, name, t):
+    """A String output's value at ``t``: results keep a String when it changes."""
+    changes = [(tc, v) for tc, n, v in result.strings if n == name and tc <= t + 1e-12]
+    return changes[-1][1]
+
+
+def test_5_jacobi_moves_every_type_one_step_late_and_its_zero_start_zeroes_every_type(fmu):
+    z = simulate(pair(fmu))
+    r = simulate(pair(fmu), stepping="jacobi")
+    count, n_out = r.column("A.count"), r.column("B.n_out")
+    assert list(count) == list(z.column("A.count"))          # no input of A changes count
+    # B.n_out = B.n_i - 1, its n_i set before the step from A.count of the row before
+    assert n_out[0] == -1 and list(n_out[1:]) == [c - 1 for c in count[:-1]]
+    assert list(z.column("B.n_out")) == [c - 1 for c in count]          # zero delay
+    assert [string_at(r, "B.s_echo", k * STEP) for k in range(3)] == ["A#0", "A#0", "A#1"]
+    b_in = r.column("A.tick")
+    assert list(r.column("B.b_out")[1:]) == list(b_in[:-1])         # B's flag is false
+    # zero start: the first step takes 0, false and "" for every input, then as Jacobi;
+    # 0 is no item of the enumeration Mode, and this FMU says so
+    with pytest.raises(SimulationError, match=r"instance 'B' \(typed\.fmu\): fmi2SetInteger "
+                                              r"returned error at t = 0\.0 s: mode = 0 is not "
+                                              r"1, 2 or 3"):
+        simulate(pair(fmu), stepping="jacobi-zero-start")
+    net = pair(fmu)
+    net.connections = [c for c in net.connections if c.dst != "B.mode"]
+    j0 = simulate(net, stepping="jacobi-zero-start")
+    assert set(j0.column("B.mode_out")) == {1.0}              # unwired: its start
+    assert j0.column("B.n_out")[1] == -1 and j0.column("A.y_ft")[1] == j0.column("A.x")[1]
+    assert [string_at(j0, "B.s_echo", k * STEP) for k in range(3)] == ["A#0", "", "A#1"]
+    assert same_bits(j0.column("B.n_out")[2:], n_out[2:])
+
+
+def typed_loop(fmu, b_offset):
+    """A and B feeding each other's Integer and String through (n_out = n_i + offset,
+    s_echo = s_in): loops of variables of two types."""
+    net = Network(name="typed-loop")
+    net.experiment.stop, net.experiment.step = 0.3, STEP
+    net.add("A", str(fmu), offset=3)
+    net.add("B", str(fmu), offset=b_offset)
+    for src, dst in [("A.n_out", "B.n_i"), ("B.n_out", "A.n_i"), ("A.s_echo", "B.s_in"),
+                     ("B.s_echo", "A.s_in")]:
+        net.connect(src, dst)
+    return net
+
+
+def test_5_a_loop_of_integers_and_strings_iterates_to_its_fixed_point_or_says_it_does_not(fmu):
+    # offsets +3 and -3: n_A = n_B + 3 and n_B = n_A - 3 hold from the second sweep on
+    r = simulate(typed_loop(fmu, -3), algebraic_loops="iterate")
+    assert [list(lp.units) for lp in r.plan.loops] == [["A", "B"], ["A", "B"]]
+    assert set(r.column("A.n_out")) == {3.0} and set(r.column("B.n_out")) == {0.0}
+    assert {v for _, n, v in r.strings if n.endswith("s_echo")} == {""}
+    # +3 and -2: n_A = n_A + 1, no fixed point
+    with pytest.raises(SimulationError, match=r"^algebraic loop A, B: fixed-point iteration "
+                                              r"did not converge in 100 sweeps at t = 0\.0 s"):
+        simulate(typed_loop(fmu, -2), algebraic_loops="iterate")
+
+
+def test_5_a_loop_of_booleans_that_flips_each_sweep_does_not_converge(fmu):
+    # b_out = b_in xor flag: with A's flag true, b_A = not b_B = not b_A
+    net = Network(name="bool-loop")
+    net.experiment.stop, net.experiment.step = 0.3, STEP
+    net.add("A", str(fmu), flag=True)
+    net.add("B", str(fmu))
+    net.connect("A.b_out", "B.b_in")
+    net.connect("B.b_out", "A.b_in")
+    with pytest.raises(SimulationError, match=r"did not converge in 100 sweeps at t = 0\.0 s"):
+        simulate(net, algebraic_loops="iterate")
+    # both flags false: false is a fixed point
+    net.blocks["A"].parameters["flag"] = False
+    r = simulate(net, algebraic_loops="iterate")
+    assert set(r.column("A.b_out")) == {0.0} and r.steps == 3
+
+
 # 6 ------------------------------------------------------------------------------------
 @pytest.mark.parametrize("change,message", [
     (dict(platform=None), "no binaries/linux64/typed.so for this platform; it has no binaries"),
