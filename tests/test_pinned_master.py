@@ -27,7 +27,8 @@ class Clock(Block):
     """Outputs the time point it was stepped to and the step it was given."""
     PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: a fault"),
                   Param("mode", 0.0, "1", "0 raise in step, 1 nan, 2 sleep, 3 SIGINT, "
-                                           "4 raise in evaluate, 5 counter"),)
+                                           "4 raise in evaluate, 5 counter, "
+                                           "6 KeyboardInterrupt in step"),)
     OUTPUTS = (Output("t", "s", "the time point"), Output("h", "s", "the last step"),
                Output("y", "1", "t, or a fault"), Output("guard_hits", "1", "a counter"))
 
@@ -55,7 +56,27 @@ class Clock(Block):
                 signal.raise_signal(signal.SIGINT)
             if self.mode == 5:
                 self.hits += 1.0
+            if self.mode == 6:
+                raise KeyboardInterrupt
         self.now, self.last_h = t + h, h
+
+
+class Echo(Block):
+    """y = g u + 1, g = 0.5 before bad_at and 2 from then on: two of them wired into a
+    loop have a fixed point until bad_at and none after."""
+    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: g = 2"),)
+    INPUTS = (Input("u", 0.0, "1", "input"),)
+    OUTPUTS = (Output("y", "1", "g u + 1", ("u",)),)
+
+    def _reset(self, start_time):
+        self.now = start_time
+
+    def _evaluate(self):
+        g = 2.0 if self.now >= self.bad_at - 1e-12 else 0.5
+        return (g * self.u + 1.0,)
+
+    def _advance(self, t, h):
+        self.now = t + h
 
 
 class Follow(Block):
@@ -81,11 +102,14 @@ def blocks(tmp_path):
     return path
 
 
-def clock_net(blocks, stop=1.0, step=0.1, start=0.0, **params):
+def clock_net(blocks, stop=1.0, step=0.1, start=0.0, follower_first=False, **params):
     net = Network(name="clock")
     net.experiment.start, net.experiment.stop, net.experiment.step = start, stop, step
+    if follower_first:
+        net.add("f", f"{blocks}:Follow")
     net.add("c", f"{blocks}:Clock", **params)
-    net.add("f", f"{blocks}:Follow")
+    if not follower_first:
+        net.add("f", f"{blocks}:Follow")
     net.connect("c.y", "f.u")
     return net
 
@@ -338,3 +362,123 @@ def test_simulate_passes_each_argument_to_its_option(monkeypatch):
     assert simulate("net", options=mine) == "ran" and got[1] is mine
     simulate("net")
     assert got[2].limits == {} and got[2].backend == "fmu"
+
+
+# -- the edges of the loop ---------------------------------------------------------------
+@pytest.mark.parametrize("n", [1, 2, CHUNK_ROWS - 1, CHUNK_ROWS, CHUNK_ROWS + 1])
+def test_runs_of_any_length_keep_every_row_across_the_chunks(blocks, n):
+    # one step; a last chunk of one row (n = 512: 513 rows); a chunk exactly full
+    class Info(Observer):
+        def start(self, info):
+            self.info = info
+
+        def finish(self, rows_recorded):
+            self.finished = rows_recorded
+
+    obs = Info()
+    net = clock_net(blocks, stop=0.5 + n * 0.01, step=0.01, start=0.5)
+    r = master_mod.Master(net, RunOptions(backend="inprocess", observers=[obs])).run()
+    assert r.steps == n and r.recorded == n + 1 == len(r.rows) == obs.finished
+    assert np.array_equal(r.column("time"), [0.5 + k * 0.01 for k in range(n + 1)])
+    i = obs.info
+    assert (i.columns, i.n_steps, i.start, i.step) == (r.columns, n, 0.5, 0.01)
+
+
+def test_a_stop_in_a_later_chunk_keeps_the_rows_until_its_row(blocks):
+    n = 1300
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks, stop=n * 0.001, step=0.001, bad_at=0.7, mode=1),
+                 backend="inprocess")
+    assert str(e.value).startswith("c.y is nan at t = 0.7 s (step k = 700)")
+    r = e.value.result
+    assert len(r.rows) == 701 == r.recorded and r.steps == 700
+    assert not np.isnan(r.rows[:-1, 1:]).any()
+
+
+def test_a_stop_at_the_first_row_has_no_step(blocks):
+    with pytest.raises(SimulationError, match=r"^c\.y is nan at t = 0\.0 s \(step k = 0\)"):
+        simulate(clock_net(blocks, bad_at=0.0, mode=1), backend="inprocess")
+    try:
+        simulate(clock_net(blocks, bad_at=0.0, mode=1), backend="inprocess")
+    except SimulationError as exc:
+        assert exc.result.steps == 0 and exc.result.recorded == 1
+
+
+def test_the_nan_is_named_where_it_is_computed_not_where_it_is_declared(blocks):
+    # f is declared first, so its columns come first; c computes the NaN and f only
+    # follows from it in the same row (zero delay)
+    net = clock_net(blocks, bad_at=0.3, mode=1, follower_first=True)
+    with pytest.raises(SimulationError, match=r"^c\.y is nan at t = 0\.3 s \(step k = 3\)"):
+        simulate(net, backend="inprocess")
+
+
+def test_a_keyboard_interrupt_raised_by_a_block_is_an_interruption(blocks):
+    with pytest.raises(RunInterrupted) as e:
+        simulate(clock_net(blocks, bad_at=0.2, mode=6), backend="inprocess")
+    assert str(e.value) == ("interrupted by the user at t = 0.2 s; the 3 rows computed "
+                            "until then are kept")
+    assert e.value.exit_code == 130
+
+
+def test_an_observer_that_fails_is_the_reason_and_the_rows_are_kept(blocks, caplog):
+    class Broken(Observer):
+        def record(self, rows, first):
+            raise OSError("disk full")
+
+    caplog.set_level("WARNING", logger="orchestrator.running.master")
+    net = clock_net(blocks)
+    with pytest.raises(SimulationError) as e:
+        master_mod.Master(net, RunOptions(backend="inprocess", observers=[Broken()])).run()
+    assert str(e.value) == "at t = 1.0 s: OSError: disk full"
+    assert [r.getMessage() for r in caplog.records] == ["while keeping the rows: disk full"]
+
+
+def loop_net(blocks, bad_at=1e9):
+    net = Network(name="loop")
+    net.experiment.stop, net.experiment.step = 0.5, 0.1
+    net.add("a", f"{blocks}:Echo", bad_at=bad_at)
+    net.add("b", f"{blocks}:Echo", bad_at=bad_at)
+    net.connect("a.y", "b.u")
+    net.connect("b.y", "a.u")
+    return net
+
+
+def test_a_loop_is_iterated_at_every_time_point_and_its_failure_has_its_time(blocks):
+    # y_a = y_b / 2 + 1 and y_b = y_a / 2 + 1: the fixed point 2, to 1e-12
+    r = simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
+    np.testing.assert_allclose(r.column("a.y"), 2.0, rtol=0, atol=1e-11)
+    np.testing.assert_allclose(r.column("b.y"), 2.0, rtol=0, atol=1e-11)
+    # g = 2 from t = 0.3 s: no fixed point any more, said at that time point
+    with pytest.raises(SimulationError) as e:
+        simulate(loop_net(blocks, bad_at=0.3), backend="inprocess", algebraic_loops="iterate")
+    assert str(e.value) == ("algebraic loop a, b: fixed-point iteration did not converge in "
+                            "100 sweeps at t = 0.3 s")
+    assert len(e.value.result.rows) == 3
+
+
+def test_a_warning_status_is_no_failure(blocks, monkeypatch):
+    # FMI 2.0: fmi2Warning (1) means the call did its work; above it, it failed
+    real = master_mod.make_unit
+
+    def warning(fn):
+        def call(*a):
+            fn(*a)
+            return 1
+        return call
+
+    def warning_unit(*a, **k):
+        unit = real(*a, **k)
+        reader, writer, pusher, stepper = (unit.reader, unit.writer, unit.pusher,
+                                           unit.stepper)
+        def read_with_warning(*x):
+            get, buf = reader(*x)
+            return warning(get), buf
+        unit.reader = read_with_warning
+        unit.pusher = lambda *x: warning(pusher(*x))
+        unit.stepper = lambda: warning(stepper())
+        return unit
+
+    monkeypatch.setattr(master_mod, "make_unit", warning_unit)
+    r = simulate(clock_net(blocks), backend="inprocess")
+    assert r.status == "ok" and r.steps == 10
+    np.testing.assert_array_equal(r.column("f.y"), 2 * r.column("time"))

@@ -223,6 +223,31 @@ def test_5_jacobi_moves_every_type_one_step_late_and_its_zero_start_zeroes_every
     assert same_bits(j0.column("B.n_out")[2:], n_out[2:])
 
 
+def test_5_a_call_that_fails_in_initialization_mode_names_the_start_time(fmu):
+    # A.n_out = 0 + 0 feeds B's Enumeration mode, whose items are 1, 2, 3: B refuses it
+    # when the master sets it in initialization mode
+    net = Network(name="bad-start")
+    net.experiment.start, net.experiment.stop, net.experiment.step = 2.5, 3.0, STEP
+    net.add("A", str(fmu))
+    net.add("B", str(fmu))
+    net.connect("A.n_out", "B.mode")
+    with pytest.raises(SimulationError) as e:
+        simulate(net)
+    assert str(e.value) == ("instance 'B' (typed.fmu): fmi2SetInteger returned error at "
+                            "t = 2.5 s: mode = 0 is not 1, 2 or 3")
+    assert len(e.value.result.rows) == 0
+
+
+def test_5_a_string_that_is_not_utf_8_is_kept_with_a_replacement_character(fmu):
+    # the FMU keeps 63 bytes of its label: the "e" with an accent loses its second byte
+    net = Network(name="cut")
+    net.experiment.stop, net.experiment.step = 0.2, STEP
+    net.add("A", str(fmu), label="a" * 62 + "\u00e9")
+    r = simulate(net)
+    assert string_at(r, "A.s_out", 0.0) == "a" * 62 + "\ufffd#0"
+    assert string_at(r, "A.s_out", 0.2) == "a" * 62 + "\ufffd#2"
+
+
 def typed_loop(fmu, b_offset):
     """A and B feeding each other's Integer and String through (n_out = n_i + offset,
     s_echo = s_in): loops of variables of two types."""
