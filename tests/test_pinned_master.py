@@ -28,12 +28,13 @@ class Clock(Block):
     PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: a fault"),
                   Param("mode", 0.0, "1", "0 raise in step, 1 nan, 2 sleep, 3 SIGINT, "
                                            "4 raise in evaluate, 5 counter, "
-                                           "6 KeyboardInterrupt in step"),)
+                                           "6 KeyboardInterrupt in step, 7 SIGINT while "
+                                           "its outputs are read"),)
     OUTPUTS = (Output("t", "s", "the time point"), Output("h", "s", "the last step"),
                Output("y", "1", "t, or a fault"), Output("guard_hits", "1", "a counter"))
 
     def _reset(self, start_time):
-        self.now, self.last_h, self.hits = start_time, 0.0, 0.0
+        self.now, self.last_h, self.hits, self.signalled = start_time, 0.0, 0.0, False
 
     def _bad(self):
         return self.now >= self.bad_at - 1e-12
@@ -44,6 +45,9 @@ class Clock(Block):
             y = math.nan
         if self._bad() and self.mode == 4:
             raise ValueError("no output here")
+        if self._bad() and self.mode == 7 and not self.signalled:
+            self.signalled = True
+            signal.raise_signal(signal.SIGINT)
         return (self.now, self.last_h, y, self.hits)
 
     def _advance(self, t, h):
@@ -54,6 +58,7 @@ class Clock(Block):
                 time.sleep(0.25)
             if self.mode == 3:
                 signal.raise_signal(signal.SIGINT)
+                time.sleep(3.0)          # not reached: the signal ends the step at once
             if self.mode == 5:
                 self.hits += 1.0
             if self.mode == 6:
@@ -132,7 +137,7 @@ def test_rows_are_on_the_grid_and_each_step_is_the_difference_of_two_grid_points
     assert np.array_equal(r.column("f.e_L"), grid) and np.array_equal(r.column("f.y"), 2 * grid)
     assert r.columns == ["c.t", "c.h", "c.y", "c.guard_hits", "f.e_L", "f.y"]
     assert r.backend == "inprocess" and r.stepping == "zero-delay"
-    assert r.wall_s >= r.loop_s > 0.0 and r.warnings == [] and r.reason in ("", None)
+    assert 60 > r.wall_s >= r.loop_s > 0.0 and r.warnings == [] and r.reason in ("", None)
 
 
 def test_jacobi_gives_the_follower_the_clock_of_the_step_before(blocks):
@@ -172,7 +177,7 @@ def test_without_rows_in_memory_an_observer_still_gets_every_row_once(blocks):
     net = clock_net(blocks, stop=n * 0.001, step=0.001)
     r = master_mod.Master(net, RunOptions(backend="inprocess", keep_rows=False,
                                           observers=[obs])).run()
-    assert len(r.rows) == 0 and r.recorded == n + 1 and r.steps == n
+    assert r.rows.shape == (0, 7) and r.recorded == n + 1 and r.steps == n
     assert obs.firsts == [0, CHUNK_ROWS, 2 * CHUNK_ROWS]
     rows = np.concatenate(obs.rows)
     assert np.array_equal(rows[:, 0], [k * 0.001 for k in range(n + 1)])
@@ -220,8 +225,11 @@ def test_a_step_over_its_time_limit_ends_the_run(blocks):
 
 
 def test_a_signal_during_a_step_ends_the_run_at_that_step_with_its_rows(blocks):
+    import time
+    started = time.perf_counter()
     with pytest.raises(RunInterrupted) as e:
         simulate(clock_net(blocks, bad_at=0.4, mode=3), backend="inprocess")
+    assert time.perf_counter() - started < 2.0     # the step's 3 s sleep never ran
     r = e.value.result
     assert e.value.exit_code == 128 + signal.SIGINT
     assert str(e.value) == ("interrupted by the user at t = 0.4 s; the 5 rows computed "
@@ -482,3 +490,168 @@ def test_a_warning_status_is_no_failure(blocks, monkeypatch):
     r = simulate(clock_net(blocks), backend="inprocess")
     assert r.status == "ok" and r.steps == 10
     np.testing.assert_array_equal(r.column("f.y"), 2 * r.column("time"))
+
+
+def test_a_signal_between_steps_is_kept_for_the_step_boundary(blocks):
+    # SIGINT while c's outputs of t = 0.3 s are read: that row is computed and kept, the
+    # run stops after the step from it
+    with pytest.raises(RunInterrupted) as e:
+        simulate(clock_net(blocks, bad_at=0.3, mode=7), backend="inprocess")
+    assert str(e.value) == ("interrupted by the user at t = 0.3 s; the 4 rows computed "
+                            "until then are kept")
+
+
+def test_the_signal_record_is_left_as_found_for_the_caller(blocks):
+    # the CLI runs the master inside its own stop_signals(): after the run a signal
+    # must be recorded, not raised inside the writing of the results
+    from orchestrator.running.signals import stop_signals
+    with stop_signals() as request:
+        simulate(clock_net(blocks), backend="inprocess")
+        assert request.stepping is False and not request
+
+
+# -- each call's status, through a wrapper of the units ----------------------------------
+def wrap_units(monkeypatch, change):
+    """Every unit the master makes goes through ``change(unit)`` first."""
+    real = master_mod.make_unit
+    made = []
+
+    def make(*a, **k):
+        unit = real(*a, **k)
+        change(unit)
+        made.append(unit)
+        return unit
+    monkeypatch.setattr(master_mod, "make_unit", make)
+    return made
+
+
+def failing(unit, call, status, when):
+    """``unit``'s ``call`` (get, set, step) returns ``status`` from ``when`` s on."""
+    block = unit.block
+    if call == "get":
+        reader = unit.reader
+
+        def read(*x):
+            get, buf = reader(*x)
+
+            def get_():
+                done = get()
+                return status if block.now >= when - 1e-12 else done
+            return get_, buf
+        unit.reader = read
+    elif call == "set":
+        pusher = unit.pusher
+
+        def push(*x):
+            set_ = pusher(*x)
+
+            def set__():
+                done = set_()
+                return status if block.u >= when - 1e-12 else done
+            return set__
+        unit.pusher = push
+    else:
+        stepper = unit.stepper
+
+        def steps():
+            step = stepper()
+
+            def step_(t, h, flag):
+                done = step(t, h, flag)
+                return status if t >= when - 1e-12 else done
+            return step_
+        unit.stepper = steps
+
+
+@pytest.mark.parametrize("unit, call, what", [("c", "get", "fmi2GetReal"),
+                                              ("f", "set", "fmi2SetReal"),
+                                              ("c", "step", "fmi2DoStep")])
+@pytest.mark.parametrize("status, label", [(2, "discard"), (3, "error")])
+@pytest.mark.parametrize("timeout", [None, 5.0])
+def test_a_call_that_fails_ends_the_run_naming_it_and_its_time(blocks, monkeypatch, unit,
+                                                               call, what, status, label,
+                                                               timeout):
+    wrap_units(monkeypatch, lambda u: failing(u, call, status, 0.3) if u.name == unit
+               else None)
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks), backend="inprocess", step_timeout=timeout)
+    assert str(e.value) == f"instance {unit!r}: {what} returned {label} at t = 0.3 s"
+    # the row of 0.3 s is kept when it was complete: a failed step comes after it
+    assert len(e.value.result.rows) == (4 if call == "step" else 3)
+
+
+def test_a_read_that_fails_in_initialization_names_the_start_time(blocks, monkeypatch):
+    wrap_units(monkeypatch, lambda u: failing(u, "get", 3, 0.0) if u.name == "c" else None)
+    with pytest.raises(SimulationError, match=r"^instance 'c': fmi2GetReal returned error "
+                                              r"at t = 0\.5 s$"):
+        simulate(clock_net(blocks, start=0.5, stop=1.0), backend="inprocess")
+
+
+@pytest.mark.parametrize("timeout", [None, 5.0])
+def test_every_step_asks_for_no_state_kept_before_the_current_point(blocks, monkeypatch,
+                                                                    timeout):
+    # fmi2DoStep's third argument, noSetFMUStatePriorCurrentPoint, is fmi2True (1)
+    flags = []
+
+    def spy(unit):
+        stepper = unit.stepper
+
+        def steps():
+            step = stepper()
+
+            def step_(*args):
+                flags.append(args[2:])
+                return step(*args)
+            return step_
+        unit.stepper = steps
+    wrap_units(monkeypatch, spy)
+    simulate(clock_net(blocks), backend="inprocess", step_timeout=timeout)
+    assert flags == [(1,)] * 20
+
+
+def test_a_unit_that_fails_to_close_is_said_and_the_others_are_closed(blocks, monkeypatch,
+                                                                       caplog):
+    closed = []
+
+    def change(unit):
+        def close():
+            closed.append(unit.name)
+            if unit.name == "c":
+                raise OSError("cannot free")
+        unit.close = close
+    wrap_units(monkeypatch, change)
+    caplog.set_level("WARNING", logger="orchestrator.running.master")
+    r = simulate(clock_net(blocks), backend="inprocess")
+    assert r.status == "ok" and closed == ["c", "f"]
+    assert [x.getMessage() for x in caplog.records] == ["while freeing instances: c: cannot free"]
+
+
+def test_the_options_reach_the_units_and_their_interfaces(blocks, monkeypatch, tmp_path):
+    seen = {}
+    real_make, real_itfs = master_mod.make_unit, master_mod.interfaces_of
+
+    def make(*a):
+        seen.setdefault("make", []).append(a[2:4] + a[5:])
+        return real_make(*a)
+
+    def itfs(net, fmu_dir, cache, backend):
+        seen["itfs"] = (fmu_dir, backend)
+        return real_itfs(net, fmu_dir, cache, backend)
+    monkeypatch.setattr(master_mod, "make_unit", make)
+    monkeypatch.setattr(master_mod, "interfaces_of", itfs)
+    net = clock_net(blocks)
+    net.base = tmp_path
+    master_mod.Master(net, RunOptions(backend="inprocess", fmu_dir=tmp_path / "fmus",
+                                      isolate=True)).run()
+    assert seen["itfs"] == (tmp_path / "fmus", "inprocess")
+    assert seen["make"] == [("inprocess", tmp_path / "fmus", tmp_path, True)] * 2
+
+
+def test_an_input_left_unconnected_is_said_at_debug_level(blocks, caplog):
+    net = clock_net(blocks)
+    net.add("g", f"{blocks}:Follow")
+    caplog.set_level("DEBUG", logger="orchestrator.running.master")
+    simulate(net, backend="inprocess")
+    assert [x.getMessage() for x in caplog.records
+            if x.name == "orchestrator.running.master"] == [
+        "input g.u is not connected: it keeps its start value"]

@@ -77,6 +77,9 @@ def test_1_every_type_runs_and_each_unit_equals_fmpy_simulate_fmu(fmu):
     assert "A.s_out" not in r.columns and ("A.s_out" in {n for _, n, _ in r.strings})
     echoes = [(t, v) for t, n, v in r.strings if n == "B.s_echo"]
     assert echoes[0] == (0.0, "A#0") and echoes[-1] == (STOP, f"A#{len(r.rows) - 1}")
+    # a String is kept when it changes: A.s_echo (A.s_in unwired) once, B.s_echo each row
+    assert [(t, v) for t, n, v in r.strings if n == "A.s_echo"] == [(0.0, "")]
+    assert len(echoes) == len(r.rows)
     # each unit against fmpy with the same inputs: the outputs without feed-through at
     # every row (fmpy samples the others after fmi2DoStep, before it sets the new
     # inputs), and every output at t_0

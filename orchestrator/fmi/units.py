@@ -727,8 +727,11 @@ class InProcessUnit:
             return 0
         return step
 
-    def fail(self, call: str, status: int, t: float) -> None:   # pragma: no cover
-        raise FmiCallError(f"instance {self.name!r}: {call} returned {status}", fatal=False)
+    def fail(self, call: str, status: int, t: float) -> None:
+        """A plain block raises rather than returning a status; a status above warning
+        here came from a wrapper of its calls, and is said as an FMU's is."""
+        raise FmiCallError(f"instance {self.name!r}: {call} returned "
+                           f"{Status.label(status)} at t = {fmt_time(t)} s", fatal=False)
 
     def close(self) -> None:
         pass
