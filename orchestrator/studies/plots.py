@@ -151,6 +151,7 @@ def _heat(study: Study, rows, fx: str, fy: str, folder: Path) -> Path:
 def _distributions(study: Study, rows, folder: Path) -> Path:
     metrics = _metrics(rows, True)
     groups = _groups(rows)
+    styles = _styles(groups)
     fig, axes = plt.subplots(1, len(metrics), figsize=(3.9 * len(metrics), 3.8), squeeze=False)
     fig.subplots_adjust(wspace=0.45)
     for ax, m in zip(axes[0], metrics):
@@ -161,8 +162,17 @@ def _distributions(study: Study, rows, folder: Path) -> Path:
             missing = len(group) - len(data[-1])
             what = "not settled" if m == "settle.max" else "failed or NaN"
             names.append(_label(ctrl) + (f"\n{missing} {what}" if missing else ""))
-        ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops=dict(ms=2))
-        ax.set_xticks(range(1, len(names) + 1), names, fontsize=8)
+        box = ax.boxplot(data, whis=(5, 95), showfliers=True, flierprops=dict(ms=2))
+        for k, ctrl in enumerate(groups):
+            color = styles[ctrl]["color"]
+            if color is not None:
+                for part in ("boxes", "medians"):
+                    box[part][k].set_color(color)
+        ax.set_xticks(range(1, len(names) + 1), names, fontsize=7, rotation=30, ha="right")
+        values = np.concatenate([d for d in data if len(d)]) if any(len(d) for d in data) \
+            else np.array([])
+        if len(values) and values.min() > 0 and values.max() / values.min() > 50:
+            ax.set_yscale("log")            # chattering across controllers spans decades
         ax.set_ylabel(METRICS[m])
         ax.grid(alpha=0.3)
     n = len(rows) // max(1, len(groups))
