@@ -69,7 +69,8 @@ class Clock(Block):
 class Echo(Block):
     """y = g u + 1, g = 0.5 before bad_at and 2 from then on: two of them wired into a
     loop have a fixed point until bad_at and none after."""
-    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: g = 2"),)
+    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: g = gain"),
+                  Param("gain", 2.0, "1", "g from bad_at on"))
     INPUTS = (Input("u", 0.0, "1", "input"),)
     OUTPUTS = (Output("y", "1", "g u + 1", ("u",)),)
 
@@ -77,7 +78,7 @@ class Echo(Block):
         self.now = start_time
 
     def _evaluate(self):
-        g = 2.0 if self.now >= self.bad_at - 1e-12 else 0.5
+        g = self.gain if self.now >= self.bad_at - 1e-12 else 0.5
         return (g * self.u + 1.0,)
 
     def _advance(self, t, h):
@@ -441,11 +442,11 @@ def test_an_observer_that_fails_is_the_reason_and_the_rows_are_kept(blocks, capl
     assert [r.getMessage() for r in caplog.records] == ["while keeping the rows: disk full"]
 
 
-def loop_net(blocks, bad_at=1e9):
+def loop_net(blocks, bad_at=1e9, gain=2.0):
     net = Network(name="loop")
     net.experiment.stop, net.experiment.step = 0.5, 0.1
-    net.add("a", f"{blocks}:Echo", bad_at=bad_at)
-    net.add("b", f"{blocks}:Echo", bad_at=bad_at)
+    net.add("a", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
+    net.add("b", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
     net.connect("a.y", "b.u")
     net.connect("b.y", "a.u")
     return net
@@ -655,3 +656,32 @@ def test_an_input_left_unconnected_is_said_at_debug_level(blocks, caplog):
     assert [x.getMessage() for x in caplog.records
             if x.name == "orchestrator.running.master"] == [
         "input g.u is not connected: it keeps its start value"]
+
+
+def test_a_loop_that_overflows_says_it_did_not_converge_and_warns_nothing(blocks):
+    import warnings
+    # g = 1e10 from 0.2 s: y overflows to inf within the sweeps, and inf - inf is NaN
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(SimulationError, match=r"^algebraic loop a, b: fixed-point "
+                                                  r"iteration did not converge in 100 "
+                                                  r"sweeps at t = 0\.2 s"):
+            simulate(loop_net(blocks, bad_at=0.2, gain=1e10), backend="inprocess",
+                     algebraic_loops="iterate")
+
+
+@pytest.mark.parametrize("status, label", [(2, "discard"), (3, "error")])
+def test_a_call_that_fails_inside_a_loop_names_it_and_its_time(blocks, monkeypatch, status,
+                                                               label):
+    wrap_units(monkeypatch, lambda u: failing(u, "get", status, 0.3) if u.name == "b"
+               else None)
+    with pytest.raises(SimulationError) as e:
+        simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
+    assert str(e.value) == f"instance 'b': fmi2GetReal returned {label} at t = 0.3 s"
+    assert len(e.value.result.rows) == 3
+
+
+def test_a_warning_inside_a_loop_is_no_failure(blocks, monkeypatch):
+    wrap_units(monkeypatch, lambda u: failing(u, "get", 1, 0.0))
+    r = simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
+    np.testing.assert_allclose(r.column("a.y"), 2.0, rtol=0, atol=1e-11)

@@ -251,6 +251,84 @@ def test_5_a_string_that_is_not_utf_8_is_kept_with_a_replacement_character(fmu):
     assert string_at(r, "A.s_out", 0.2) == "a" * 62 + "\ufffd#2"
 
 
+def test_5_outputs_of_interleaved_types_are_each_read_into_their_own_column(tmp_path, fmu):
+    # a String first, then Real, Integer, Real, Boolean: the Reals' columns are not
+    # next to each other, and every group after the String is read as well
+    mixed = typed_fmu(tmp_path / "mixed", order=("s_out", "x", "count", "y_ft", "tick"))
+    for stepping in ("zero-delay", "jacobi"):
+        ours, theirs = (simulate(pair(f), stepping=stepping) for f in (mixed, fmu))
+        assert ours.columns.index("A.count") == ours.columns.index("A.x") + 1
+        assert ours.columns.index("A.y_ft") == ours.columns.index("A.x") + 2
+        for col in theirs.columns:
+            assert same_bits(ours.column(col), theirs.column(col)), (stepping, col)
+        assert sorted(ours.strings) == sorted(theirs.strings)
+
+
+def test_5_a_boolean_true_that_is_not_1_is_recorded_as_1(tmp_path, fmu):
+    # fmi2True is 1, but a C FMU may return any non-zero for true
+    odd = typed_fmu(tmp_path / "odd", lib=library(tmp_path / "odd", true_value=7))
+    ours, theirs = simulate(pair(odd)), simulate(pair(fmu))
+    assert set(ours.column("A.tick")) == {0.0, 1.0}
+    for col in ("A.tick", "A.b_out", "B.b_out", "B.x"):
+        assert same_bits(ours.column(col), theirs.column(col)), col
+
+
+def test_5_an_input_that_did_not_change_is_not_set_again_whatever_its_type(fmu):
+    # B.mode from A.mode_out (always 1) and B.s_in from A.s_echo (always ""): each set
+    # in initialization and at t_0, then left out at each of the 30 time points after
+    net = Network(name="still")
+    net.experiment.stop, net.experiment.step = STOP, STEP
+    net.add("A", str(fmu))
+    net.add("B", str(fmu))
+    net.connect("A.mode_out", "B.mode")
+    net.connect("A.s_echo", "B.s_in")
+    r = simulate(net)
+    assert r.sets_skipped == 2 * round(STOP / STEP)
+    assert set(r.column("B.mode_out")) == {1.0}
+    # a changing input is set at every time point: none left out
+    net.connections = [c for c in net.connections if c.dst != "B.mode"]
+    net.connect("A.count", "B.mode")
+    with pytest.raises(SimulationError, match="mode = 0 is not 1, 2 or 3"):
+        simulate(net)
+    net.connections = [c for c in net.connections if c.dst != "B.mode"]
+    net.connect("A.count", "B.n_i")
+    r = simulate(net)
+    assert r.sets_skipped == round(STOP / STEP)              # only s_in's
+    assert list(r.column("B.n_out")) == list(r.column("A.count"))
+
+
+def test_5_a_warning_from_every_call_of_an_fmu_is_no_failure(fmu, monkeypatch):
+    import orchestrator.running.master as master_mod
+    real = master_mod.make_unit
+
+    def warning(fn):
+        def call(*a):
+            fn(*a)
+            return 1
+        return call
+
+    def make(*a, **k):
+        unit = real(*a, **k)
+        reader, writer, stepper = unit.reader, unit.writer, unit.stepper
+
+        def read(*x):
+            get, buf = reader(*x)
+            return warning(get), buf
+
+        def write(*x):
+            set_, buf = writer(*x)
+            return warning(set_), buf
+        unit.reader, unit.writer = read, write
+        unit.stepper = lambda: warning(stepper())
+        return unit
+    plain = simulate(pair(fmu))
+    monkeypatch.setattr(master_mod, "make_unit", make)
+    warned = simulate(pair(fmu))
+    for col in plain.columns:
+        assert same_bits(warned.column(col), plain.column(col)), col
+    assert warned.strings == plain.strings
+
+
 def typed_loop(fmu, b_offset):
     """A and B feeding each other's Integer and String through (n_out = n_i + offset,
     s_echo = s_in): loops of variables of two types."""

@@ -56,9 +56,13 @@ def headers() -> Path:
 
 
 def model_description(guid=GUID, identifier="typed", fmi_version="2.0", cosim=True,
-                      names=None, generation_tool="handwritten C") -> str:
+                      names=None, generation_tool="handwritten C", order=()) -> str:
+    """``order``: variables to list first, in that order (the rest follow as in
+    ``VARIABLES``): the library reads them by value reference, whatever the order."""
     names = names or {}
-    index = {v[0]: k for k, v in enumerate(VARIABLES, 1)}
+    first = [v for n in order for v in VARIABLES if v[0] == n]
+    variables = first + [v for v in VARIABLES if v not in first]
+    index = {v[0]: k for k, v in enumerate(variables, 1)}
     out = [f'<?xml version="1.0" encoding="UTF-8"?>',
            f'<fmiModelDescription fmiVersion="{fmi_version}" modelName="typed" '
            f'guid="{guid}" generationTool="{generation_tool}" '
@@ -72,7 +76,7 @@ def model_description(guid=GUID, identifier="typed", fmi_version="2.0", cosim=Tr
                + "".join(f'<Item name="{n}" value="{v}"/>' for n, v in ITEMS)
                + '</Enumeration></SimpleType></TypeDefinitions>')
     out.append('  <ModelVariables>')
-    for name, typ, vr, caus, var, start, declared in VARIABLES:
+    for name, typ, vr, caus, var, start, declared in variables:
         shown = names.get(name, name).replace('"', "&quot;")
         attrs = f'name="{shown}" valueReference="{vr}" causality="{caus}" variability="{var}"'
         if caus == "output":
@@ -85,27 +89,30 @@ def model_description(guid=GUID, identifier="typed", fmi_version="2.0", cosim=Tr
         out.append(f'    <ScalarVariable {attrs}><{typ}{inner}/></ScalarVariable>')
     out.append('  </ModelVariables>')
     out.append('  <ModelStructure><Outputs>')
-    for o, deps in DEPENDS.items():
-        d = " ".join(str(index[i]) for i in deps)
+    outputs = sorted(DEPENDS, key=index.get)        # in the order of their indices
+    for o in outputs:
+        d = " ".join(str(index[i]) for i in DEPENDS[o])
         out.append(f'    <Unknown index="{index[o]}" dependencies="{d}"/>')
     out.append('  </Outputs><InitialUnknowns>')
-    for o in DEPENDS:
+    for o in outputs:
         out.append(f'    <Unknown index="{index[o]}"/>')
     out.append('  </InitialUnknowns></ModelStructure>')
     out.append('</fmiModelDescription>')
     return "\n".join(out)
 
 
-def library(folder: Path) -> Path:
-    """The shared library, compiled once per folder."""
+def library(folder: Path, true_value: int = 1) -> Path:
+    """The shared library, compiled once per folder; ``true_value``: what its Boolean
+    outputs return for true."""
     cc = compiler()
     if cc is None or not sys.platform.startswith("linux"):
         pytest.skip("needs a C compiler on Linux")
-    lib = Path(folder) / "typed.so"
+    lib = Path(folder) / ("typed.so" if true_value == 1 else f"typed_true{true_value}.so")
     if not lib.exists():
+        Path(folder).mkdir(parents=True, exist_ok=True)
         subprocess.run([cc, "-shared", "-fPIC", "-O1", f"-I{headers()}",
-                        f'-DTYPED_GUID="{GUID}"', "-o", str(lib), str(SOURCE)],
-                       check=True, timeout=120)
+                        f'-DTYPED_GUID="{GUID}"', f"-DTYPED_TRUE={true_value}", "-o",
+                        str(lib), str(SOURCE)], check=True, timeout=120)
     return lib
 
 

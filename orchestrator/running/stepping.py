@@ -88,16 +88,16 @@ class Values:
             if typ == "String":
                 get, buf = unit.reader(typ, outs)
                 cols = [self.str[f"{unit.name}.{o}"] for o in outs]
-                calls.append((self._scatter_strings(get, buf, cols), unit, what))
-                continue
-            cols = [self.num[f"{unit.name}.{o}"] for o in outs]
-            if typ == "Real" and cols == list(range(cols[0], cols[0] + len(cols))):
-                get, _ = unit.reader(typ, outs, self.y[cols[0]:cols[0] + len(cols)])
-                calls.append((get, unit, what))
-                continue
-            get, buf = unit.reader(typ, outs)
-            boolean = typ == "Boolean"
-            calls.append((self._scatter(get, buf, cols, boolean), unit, what))
+                call = self._scatter_strings(get, buf, cols)
+            else:
+                cols = [self.num[f"{unit.name}.{o}"] for o in outs]
+                if typ == "Real" and cols == list(range(cols[0], cols[0] + len(cols))):
+                    # consecutive columns: read straight into them
+                    call, _ = unit.reader(typ, outs, self.y[cols[0]:cols[0] + len(cols)])
+                else:
+                    get, buf = unit.reader(typ, outs)
+                    call = self._scatter(get, buf, cols, typ == "Boolean")
+            calls.append((call, unit, what))
         return calls
 
     def _scatter(self, get, buf, cols, boolean):
@@ -133,20 +133,21 @@ class Values:
         for typ, ins in _group(names, itf.inputs).items():
             what = f"fmi2Set{typ}"
             srcs = [self.sched.sources[(unit.name, i)] for i in ins]
-            if direct is not None and typ == "Real" and not zero:
-                cols = [self.num[f"{s}.{o}"] for s, o in srcs]
-                calls.append((direct(ins, self.yc, cols), unit, what))
-                continue
-            set_, buf = unit.writer(typ, ins)
-            if zero:
-                calls.append((self._zero(set_, buf, typ), unit, what))
-                continue
             if typ == "String":
                 cols = [self.str[f"{s}.{o}"] for s, o in srcs]
-                calls.append((self._push_strings(set_, buf, cols), unit, what))
             else:
                 cols = [self.num[f"{s}.{o}"] for s, o in srcs]
-                calls.append((self._push(set_, buf, cols, typ != "Real"), unit, what))
+            if direct is not None and typ == "Real" and not zero:
+                call = direct(ins, self.yc, cols)
+            else:
+                set_, buf = unit.writer(typ, ins)
+                if zero:
+                    call = self._zero(set_, buf, typ)
+                elif typ == "String":
+                    call = self._push_strings(set_, buf, cols)
+                else:
+                    call = self._push(set_, buf, cols, typ != "Real")
+            calls.append((call, unit, what))
         return calls
 
     def _push(self, set_, bc, cols, integral):

@@ -19,6 +19,11 @@
 #include <stdlib.h>
 #include <string.h>
 #include "fmi2Functions.h"
+/* the value of a true Boolean output: FMI 2.0's fmi2True is 1; a test builds it with
+   another non-zero value, as some FMUs in the wild return */
+#ifndef TYPED_TRUE
+#define TYPED_TRUE 1
+#endif
 
 #ifndef TYPED_GUID
 #define TYPED_GUID "{typed-test-fmu}"
@@ -119,9 +124,9 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
     Model *m = (Model *)c; size_t k;
     for (k = 0; k < n; k++) switch (vr[k]) {
         case 0: v[k] = m->b_in; break;
-        case 1: v[k] = (m->b_in != 0) != (m->flag != 0); break;
+        case 1: v[k] = ((m->b_in != 0) != (m->flag != 0)) ? TYPED_TRUE : 0; break;
         case 2: v[k] = m->flag; break;
-        case 3: v[k] = (m->count % 2) == 1; break;
+        case 3: v[k] = ((m->count % 2) == 1) ? TYPED_TRUE : 0; break;
         default: BAD(vr[k]);
     }
     return fmi2OK;
