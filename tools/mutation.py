@@ -42,10 +42,13 @@ GROUPS = {
     "results": "orchestrator.running.results.*",
 }
 
-KILLED = {1, 3}
+#: mutmut's exit codes of a test run that failed: 1 and 3 (pytest's failures), -11 (the
+#: test process crashed with SIGSEGV: a mutant that makes ctypes write a float where a
+#: pointer belongs, say; the suite failed as surely)
+KILLED = {1, 3, -11}
 TIMEOUT = {36, 24, -24, 152, 255}
 STATUS = {0: "survived", 5: "no tests", 33: "no tests", 34: "skipped", 35: "suspicious",
-          None: "not checked", 37: "caught by type check", -11: "segfault", -9: "segfault"}
+          None: "not checked", 37: "caught by type check", -9: "killed by a signal"}
 
 
 def status(code) -> str:
@@ -150,7 +153,7 @@ def report(path: Path, with_diffs: bool = True) -> dict:
                 n_eq += 1
                 continue
             c[s] = c.get(s, 0) + 1
-            if s in ("survived", "no tests", "suspicious", "segfault"):
+            if s in ("survived", "no tests", "suspicious", "killed by a signal"):
                 survivors.append((rel, name, s))
         checked = len(mutants) - c["not checked"] - n_eq
         detected = c["killed"] + c["timeout"]
