@@ -603,3 +603,29 @@ def test_a_parameter_of_the_wrong_type_is_refused_naming_the_block():
     net.add("i", "WmrPlant", d="fast")
     with pytest.raises(NetworkError, match=r"block 'i': parameter 'd'"):
         planned(net)
+
+
+def test_the_ssd_of_a_typed_pair_is_the_one_pinned_and_reads_back_field_by_field(tmp_path):
+    # every connector with its type (Enumerations by their declared type), each
+    # component's parameter set with values of their own types, the connections, the
+    # step: tests/fixtures/typed_pair.ssd, one element a line. Read back, the same
+    # network, field by field.
+    import xml.dom.minidom
+    from pathlib import Path
+    from orchestrator.networks.ssp import export_ssp
+    from test_third_party import pair
+    from thirdparty import typed_fmu
+    fmu = typed_fmu(tmp_path / "fmus")
+    net = pair(fmu)
+    ssp = export_ssp(net, tmp_path / "pair.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        assert z.namelist() == ["SystemStructure.ssd", "resources/typed.fmu"]
+        assert z.read("resources/typed.fmu") == fmu.read_bytes()
+        text = z.read("SystemStructure.ssd").decode()
+    pinned = (Path(__file__).parent / "fixtures" / "typed_pair.ssd").read_text()
+    assert xml.dom.minidom.parseString(text).toprettyxml(indent="  ") == pinned
+    back = load_ssp(ssp)
+    for name in net.blocks:
+        back.blocks[name].fmu = net.blocks[name].fmu
+    back.base = net.base
+    assert_same_network(back, net)

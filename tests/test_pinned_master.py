@@ -85,6 +85,22 @@ class Echo(Block):
         self.now = t + h
 
 
+class Sink(Block):
+    """s = the integral of u, by one forward step a communication step: u is reflected
+    by no output at once."""
+    INPUTS = (Input("u", 0.0, "1", "input"),)
+    OUTPUTS = (Output("s", "1", "the integral of u"),)
+
+    def _reset(self, start_time):
+        self.s = 0.0
+
+    def _evaluate(self):
+        return (self.s,)
+
+    def _advance(self, t, h):
+        self.s += self.u * h
+
+
 class Follow(Block):
     """e_L = u (a follower's error, for the bounds), y = 2 u."""
     INPUTS = (Input("u", 0.0, "1", "input"),)
@@ -685,3 +701,78 @@ def test_a_warning_inside_a_loop_is_no_failure(blocks, monkeypatch):
     wrap_units(monkeypatch, lambda u: failing(u, "get", 1, 0.0))
     r = simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
     np.testing.assert_allclose(r.column("a.y"), 2.0, rtol=0, atol=1e-11)
+
+
+def sink_net(blocks):
+    """c -> f as in clock_net, and c.y -> s.u, an input no output of s reflects at once
+    (set after the row is recorded, before the step)."""
+    net = clock_net(blocks)
+    net.add("s", f"{blocks}:Sink")
+    net.connect("c.y", "s.u")
+    return net
+
+
+def test_an_input_set_after_the_row_is_a_late_input_and_its_failure_ends_the_run(
+        blocks, monkeypatch):
+    r = simulate(sink_net(blocks), backend="inprocess")
+    assert r.plan.late["s"] == ("u",)
+    t = r.column("time")
+    # s integrates u = c.y = t with the value set before each step
+    np.testing.assert_allclose(r.column("s.s"), np.concatenate([[0.0], np.cumsum(t[:-1] * 0.1)]),
+                               rtol=0, atol=1e-15)
+    for status, label in ((2, "discard"), (3, "error")):
+        for timeout in (None, 5.0):
+            wrap_units(monkeypatch, lambda u, st=status: failing(u, "set", st, 0.3)
+                       if u.name == "s" else None)
+            with pytest.raises(SimulationError) as e:
+                simulate(sink_net(blocks), backend="inprocess", step_timeout=timeout)
+            assert str(e.value) == f"instance 's': fmi2SetReal returned {label} at t = 0.3 s"
+            assert len(e.value.result.rows) == 4          # the row of 0.3 s came first
+
+
+@pytest.mark.parametrize("timeout", [None, 5.0])
+def test_a_warning_from_a_late_input_or_a_step_under_a_time_limit_is_no_failure(
+        blocks, monkeypatch, timeout):
+    wrap_units(monkeypatch, lambda u: (failing(u, "set", 1, 0.0), failing(u, "step", 1, 0.0))
+               if u.name == "s" else failing(u, "step", 1, 0.0))
+    r = simulate(sink_net(blocks), backend="inprocess", step_timeout=timeout)
+    assert r.status == "ok" and r.steps == 10
+
+
+@pytest.mark.parametrize("status, label", [(2, "discard"), (3, "error")])
+def test_a_read_that_fails_in_initialization_names_the_start_time_for_each_status(
+        blocks, monkeypatch, status, label):
+    # only the first read (in initialization mode) fails: a run that let it pass would
+    # go on and end well
+    def first_read_fails(unit):
+        reader, calls = unit.reader, []
+
+        def read(*x):
+            get, buf = reader(*x)
+
+            def get_():
+                calls.append(1)
+                done = get()
+                return status if len(calls) == 1 else done
+            return get_, buf
+        unit.reader = read
+    wrap_units(monkeypatch, lambda u: first_read_fails(u) if u.name == "c" else None)
+    with pytest.raises(SimulationError, match=rf"^instance 'c': fmi2GetReal returned {label} "
+                                              r"at t = 0\.5 s$"):
+        simulate(clock_net(blocks, start=0.5, stop=1.0), backend="inprocess")
+
+
+def test_calls_per_step_count_the_reads_the_late_sets_and_the_steps(blocks):
+    # zero delay: get c; set and get f; get s (4), then set s's late input (1), 3 steps
+    assert simulate(sink_net(blocks), backend="inprocess").calls_per_step == 8
+    # Jacobi: get c, f, s (3), set f and s (2), 3 steps
+    assert simulate(sink_net(blocks), backend="inprocess",
+                    stepping="jacobi").calls_per_step == 8
+
+
+def test_a_network_of_one_output_column_runs(blocks):
+    net = Network(name="one")
+    net.experiment.stop, net.experiment.step = 0.3, 0.1
+    net.add("s", f"{blocks}:Sink")
+    r = simulate(net, backend="inprocess")
+    assert r.columns == ["s.s"] and list(r.column("s.s")) == [0.0] * 4
