@@ -629,3 +629,94 @@ def test_the_ssd_of_a_typed_pair_is_the_one_pinned_and_reads_back_field_by_field
         back.blocks[name].fmu = net.blocks[name].fmu
     back.base = net.base
     assert_same_network(back, net)
+
+
+@pytest.fixture
+def typed_ssp(tmp_path):
+    from orchestrator.networks.ssp import export_ssp
+    from test_third_party import pair
+    from thirdparty import typed_fmu
+    return export_ssp(pair(typed_fmu(tmp_path / "fmus")), tmp_path / "pair.ssp")
+
+
+def _ssd_edited(good, bad, edit):
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "SystemStructure.ssd":
+                data = edit(data.decode()).encode()
+            zout.writestr(info, data)
+    return bad
+
+
+def _sub(old, new):
+    def edit(text):
+        assert old in text, old
+        return text.replace(old, new, 1)
+    return edit
+
+
+def _first_connection(edit):
+    def whole(text):
+        i = text.index("<ssd:Connection ")
+        conn = text[i:text.index("/>", i) + 2]
+        return text.replace(conn, edit(conn), 1)
+    return whole
+
+
+def _cut(start, end):
+    def edit(text):
+        return text[:text.index(start) + len(start)] + text[text.index(end):]
+    return edit
+
+
+_COMPONENT = ": component 'A': "
+BAD_SSDS = {
+    "wrong-root": (lambda t: "<a/>", ": the root element is <a>, not an SSP 1.0 "
+                                     "<ssd:SystemStructureDescription>"),
+    "no-system": (lambda t: t[:t.index("<ssd:System ")] + "</ssd:SystemStructureDescription>",
+                  ": no <ssd:System>"),
+    "no-components": (_cut("<ssd:Elements>", "</ssd:Elements>"),
+                      ": the system has no components"),
+    "nested-system": (_sub("<ssd:Elements>", '<ssd:Elements><ssd:System name="s"/>'),
+                      ": <ssd:System> inside ssd:Elements is not supported; flatten nested "
+                      "systems into one system of FMU components"),
+    "not-an-fmu": (_sub('type="application/x-fmu-sharedlibrary"', 'type="application/x-ssp"'),
+                   _COMPONENT + "type 'application/x-ssp' is not supported; only FMUs "
+                                "(application/x-fmu-sharedlibrary)"),
+    "source-outside": (_sub('source="resources/typed.fmu"', 'source="../typed.fmu"'),
+                       _COMPONENT + "'../typed.fmu' is not a path inside the archive; an "
+                                    "SSP refers to its FMUs as resources/NAME.fmu"),
+    "source-missing": (_sub('source="resources/typed.fmu"', 'source="resources/nope.fmu"'),
+                       _COMPONENT + "source 'resources/nope.fmu' is not in the archive"),
+    "no-name": (_sub('<ssd:Component name="A" ', '<ssd:Component '),
+                ": <Component> needs the attribute 'name'"),
+    "real-text": (_sub('<ssv:Real value="0.5" />', '<ssv:Real value="half" />'),
+                  _COMPONENT + "parameter 'gain': 'half' is not a number"),
+    "integer-fraction": (_sub('<ssv:Integer value="3" />', '<ssv:Integer value="3.5" />'),
+                         _COMPONENT + "parameter 'offset': '3.5' is not an integer"),
+    "boolean-text": (_sub('<ssv:Boolean value="true" />', '<ssv:Boolean value="yes" />'),
+                     _COMPONENT + "parameter 'flag': 'yes' is not a boolean"),
+    "undeclared-connector": (_first_connection(lambda c: c.replace('endConnector="u_r"',
+                                                                   'endConnector="speed"')),
+                             ": connection 1: component 'B' declares no connector 'speed'"),
+    "unknown-component": (_first_connection(lambda c: c.replace('endElement="B"',
+                                                                'endElement="zz"')),
+                          ": connection 1: unknown component 'zz'"),
+    "system-connector": (_first_connection(lambda c: c.replace(' endElement="B"', '')),
+                         ": connection 1: connections to the system's own connectors are "
+                         "not supported; connect components directly"),
+    "transformation": (_first_connection(lambda c: c[:-2] + '><ssc:LinearTransformation '
+                                         'factor="2"/></ssd:Connection>'),
+                       ": connection 1 (A.x -> B.u_r): transformations on connections are "
+                       "not supported"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SSDS))
+def test_each_malformed_ssd_is_refused_with_its_whole_line(typed_ssp, tmp_path, case):
+    edit, message = BAD_SSDS[case]
+    bad = _ssd_edited(typed_ssp, tmp_path / f"{case}.ssp", edit)
+    with pytest.raises(NetworkError) as e:
+        load_ssp(bad)
+    assert str(e.value) == f"{bad}!SystemStructure.ssd{message}"
