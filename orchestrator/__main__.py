@@ -1,5 +1,4 @@
-import sys
-
 from .cli import main
+from .exit import end
 
-sys.exit(main())
+end(main())

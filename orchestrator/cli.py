@@ -579,5 +579,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         raise
 
 
+def entry() -> None:
+    """The ``formation-cosim`` command: ``main``, then the process's end
+    (``orchestrator.exit``)."""
+    from .exit import end
+    end(main())
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

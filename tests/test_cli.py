@@ -150,3 +150,24 @@ def test_build_writes_every_builtin_fmu_and_skips_unchanged_ones(capsys, tmp_pat
     stamps = {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.fmu")}
     code, _, _ = run_cli(capsys, "build", "--out", str(tmp_path))
     assert code == 0 and {p: p.stat().st_mtime_ns for p in tmp_path.glob("*.fmu")} == stamps
+
+
+@pytest.mark.parametrize("native", [True, False])
+def test_a_process_ends_with_its_code_and_its_output_flushed(native, tmp_path):
+    # orchestrator.exit: after an FMU's library was loaded, the process ends without
+    # finalization (pythonfmu's libraries can corrupt the heap there); its output and
+    # exit code are the same either way
+    import subprocess
+    import sys
+    script = ("import logging, sys\n"
+              "from orchestrator.exit import end\n"
+              "logging.basicConfig(filename=sys.argv[1])\n"
+              "logging.getLogger('t').warning('logged')\n"
+              "print('out', end='')\n"
+              "print('err', end='', file=sys.stderr)\n"
+              f"end(3, native={native})\n")
+    log = tmp_path / "log.txt"
+    p = subprocess.run([sys.executable, "-c", script, str(log)], capture_output=True,
+                       text=True, timeout=60)
+    assert (p.returncode, p.stdout, p.stderr) == (3, "out", "err")
+    assert log.read_text() == "WARNING:t:logged\n"

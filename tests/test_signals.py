@@ -68,7 +68,10 @@ def test_a_signal_mid_run_keeps_agreeing_results(tmp_path, fmu_paths, sig, backe
     assert data["time"][-1] == pytest.approx((len(data) - 1) * 0.005)
     assert f"the {len(data)} rows computed until then are kept" in err
     assert "rms" in s                     # the metrics of the rows kept
-    assert sorted(p.name for p in out.iterdir()) == ["formation.json", "results.csv", "summary.json"]
+    # fmu.log holds what an FMU said, if one did (a signal inside its step, say)
+    names = sorted(p.name for p in out.iterdir())
+    assert [n for n in names if n != "fmu.log"] == ["formation.json", "results.csv",
+                                                     "summary.json"]
     assert leaked(own) == []
 
 

@@ -256,6 +256,11 @@ CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_
           "String": ctypes.c_char_p}
 
 
+#: ``[True]`` once an FMU's shared library was loaded into this process
+#: (``orchestrator.exit`` ends such a process without finalization)
+LIBRARY_LOADED = [False]
+
+
 def _load_slave(md, folder: Path, lib: Path, name: str, shown):
     """fmpy's FMU2Slave (FMU3Slave for FMI 3.0) on the checked library path; its
     failures as one line. fmpy changes the working folder while loading and does not
@@ -265,6 +270,7 @@ def _load_slave(md, folder: Path, lib: Path, name: str, shown):
     else:
         from fmpy.fmi2 import FMU2Slave as Slave
     cwd = os.getcwd()
+    LIBRARY_LOADED[0] = True
     try:
         return Slave(guid=md.guid, unzipDirectory=str(folder),
                      modelIdentifier=md.coSimulation.modelIdentifier,

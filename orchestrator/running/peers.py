@@ -245,4 +245,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from ..exit import end
+    end(main(), native=True)        # libcosim and fmpy load the FMUs' libraries here
