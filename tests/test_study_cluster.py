@@ -207,3 +207,31 @@ def test_a_client_killed_with_sigkill_then_resumed(tmp_path):
     # another study in the same folder is refused
     p = run(cli(*argv[:-3], "--stop", "9", "--out", out, "--resume"))
     assert p.returncode == 2 and "holds another study" in p.stderr
+
+
+def _affinity():
+    return sorted({c for t in os.listdir("/proc/self/task")
+                   for c in os.sched_getaffinity(int(t))})
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="CPU affinity: Linux")
+def test_each_local_worker_runs_on_a_core_of_its_own():
+    from distributed import Client, LocalCluster
+    from orchestrator.studies.engine import pin_workers
+    cores = sorted(os.sched_getaffinity(0))
+    n = min(2, len(cores))
+    with LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                      dashboard_address=":0") as cluster, Client(cluster) as client:
+        pinned = pin_workers(client)
+        assert sorted(pinned.values()) == cores[:n]
+        assert {addr: cs for addr, cs in client.run(_affinity).items()} == {
+            addr: [core] for addr, core in pinned.items()}
+        # a new thread of a worker keeps its core
+        def new_thread():
+            import threading
+            box = []
+            th = threading.Thread(target=lambda: box.append(sorted(os.sched_getaffinity(0))))
+            th.start()
+            th.join()
+            return box[0]
+        assert client.run(new_thread) == {addr: [core] for addr, core in pinned.items()}

@@ -370,6 +370,32 @@ def _warm_up() -> None:
     from ..running import master, results  # noqa: F401
 
 
+def _pin(core: int) -> int:
+    """Every thread of this worker on ``core``; new threads inherit it."""
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), {core})
+        except OSError:               # a thread that ended meanwhile
+            pass
+    return core
+
+
+def pin_workers(client) -> Dict[str, int]:
+    """Each worker of a local cluster on a core of its own (Linux; not when there are
+    more workers than cores this process may use). A run holds the GIL, and the
+    worker's event-loop thread takes it now and then: on two cores the two threads'
+    hand-overs cross between them, and the run went 7-13 % slower than in a plain loop;
+    on one core 3.5 % (``docs/studies.md``)."""
+    if not hasattr(os, "sched_setaffinity") or not os.path.isdir("/proc/self/task"):
+        return {}
+    cores = sorted(os.sched_getaffinity(0))
+    workers = sorted(client.scheduler_info().get("workers", {}))
+    if not workers or len(workers) > len(cores):
+        return {}
+    return {addr: client.run(_pin, cores[k], workers=[addr])[addr]
+            for k, addr in enumerate(workers)}
+
+
 def _failed_row(run: Run, reason: str) -> dict:
     return {"run": run.run, "hash": run.hash, "sample": run.sample, **run.values,
             "status": "failed", "reason": reason}
@@ -439,6 +465,8 @@ def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
         if plugin is not None:
             client.register_plugin(plugin)
         client.run(_warm_up)
+        if cluster is not None:                # ours: one core per worker
+            pin_workers(client)
         outcome.cluster_s = time.monotonic() - t
         t = time.monotonic()
         outcome.dashboard = _dashboard(client)
