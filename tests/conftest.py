@@ -112,3 +112,46 @@ def assert_same_network(back, net, fmu_of=None):
         assert back.formation.reference == net.formation.reference
         assert back.formation.leader == net.formation.leader
         assert back.formation.followers == net.formation.followers
+
+
+def wrap_units(monkeypatch, change):
+    """Every unit the master makes goes through ``change(unit)`` first."""
+    import orchestrator.running.master as master_mod
+    real = master_mod.make_unit
+
+    def make(*a, **k):
+        unit = real(*a, **k)
+        change(unit)
+        return unit
+    monkeypatch.setattr(master_mod, "make_unit", make)
+
+
+def warn_on_every_call(unit):
+    """``unit``'s calls do their work, then return fmi2Warning (1)."""
+    def warning(fn):
+        def call(*a):
+            fn(*a)
+            return 1
+        return call
+
+    def buffered(make):
+        def wrapped(*x):
+            call, buf = make(*x)
+            return warning(call), buf
+        return wrapped
+    unit.reader, unit.writer = buffered(unit.reader), buffered(unit.writer)
+    stepper = unit.stepper
+    unit.stepper = lambda: warning(stepper())
+    pusher = getattr(unit, "pusher", None)
+    if pusher is not None:
+        unit.pusher = lambda *x: warning(pusher(*x))
+
+
+def largest_prime_factor(m: int) -> int:
+    """The largest prime factor of ``m >= 1`` (1 for 1), by trial division."""
+    f, p = 1, 2
+    while p * p <= m:
+        while m % p == 0:
+            f, m = p, m // p
+        p += 1
+    return max(f, m)

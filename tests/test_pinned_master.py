@@ -15,6 +15,8 @@ from orchestrator.running import master as master_mod
 from orchestrator.running.master import DIVERGENCE_BOUND, RunOptions, simulate
 from orchestrator.running.observers import CHUNK_ROWS, Observer
 
+from conftest import warn_on_every_call, wrap_units
+
 BLOCKS = '''
 import math
 import signal
@@ -483,27 +485,7 @@ def test_a_loop_is_iterated_at_every_time_point_and_its_failure_has_its_time(blo
 
 def test_a_warning_status_is_no_failure(blocks, monkeypatch):
     # FMI 2.0: fmi2Warning (1) means the call did its work; above it, it failed
-    real = master_mod.make_unit
-
-    def warning(fn):
-        def call(*a):
-            fn(*a)
-            return 1
-        return call
-
-    def warning_unit(*a, **k):
-        unit = real(*a, **k)
-        reader, writer, pusher, stepper = (unit.reader, unit.writer, unit.pusher,
-                                           unit.stepper)
-        def read_with_warning(*x):
-            get, buf = reader(*x)
-            return warning(get), buf
-        unit.reader = read_with_warning
-        unit.pusher = lambda *x: warning(pusher(*x))
-        unit.stepper = lambda: warning(stepper())
-        return unit
-
-    monkeypatch.setattr(master_mod, "make_unit", warning_unit)
+    wrap_units(monkeypatch, warn_on_every_call)
     r = simulate(clock_net(blocks), backend="inprocess")
     assert r.status == "ok" and r.steps == 10
     np.testing.assert_array_equal(r.column("f.y"), 2 * r.column("time"))
@@ -528,20 +510,6 @@ def test_the_signal_record_is_left_as_found_for_the_caller(blocks):
 
 
 # -- each call's status, through a wrapper of the units ----------------------------------
-def wrap_units(monkeypatch, change):
-    """Every unit the master makes goes through ``change(unit)`` first."""
-    real = master_mod.make_unit
-    made = []
-
-    def make(*a, **k):
-        unit = real(*a, **k)
-        change(unit)
-        made.append(unit)
-        return unit
-    monkeypatch.setattr(master_mod, "make_unit", make)
-    return made
-
-
 def failing(unit, call, status, when):
     """``unit``'s ``call`` (get, set, step) returns ``status`` from ``when`` s on."""
     block = unit.block

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, warn_on_every_call, wrap_units
 from orchestrator.errors import NetworkError, SimulationError
 from orchestrator.networks.network import Network, save_toml
 from orchestrator.running.master import simulate
@@ -298,31 +298,8 @@ def test_5_an_input_that_did_not_change_is_not_set_again_whatever_its_type(fmu):
 
 
 def test_5_a_warning_from_every_call_of_an_fmu_is_no_failure(fmu, monkeypatch):
-    import orchestrator.running.master as master_mod
-    real = master_mod.make_unit
-
-    def warning(fn):
-        def call(*a):
-            fn(*a)
-            return 1
-        return call
-
-    def make(*a, **k):
-        unit = real(*a, **k)
-        reader, writer, stepper = unit.reader, unit.writer, unit.stepper
-
-        def read(*x):
-            get, buf = reader(*x)
-            return warning(get), buf
-
-        def write(*x):
-            set_, buf = writer(*x)
-            return warning(set_), buf
-        unit.reader, unit.writer = read, write
-        unit.stepper = lambda: warning(stepper())
-        return unit
     plain = simulate(pair(fmu))
-    monkeypatch.setattr(master_mod, "make_unit", make)
+    wrap_units(monkeypatch, warn_on_every_call)
     warned = simulate(pair(fmu))
     for col in plain.columns:
         assert same_bits(warned.column(col), plain.column(col)), col
