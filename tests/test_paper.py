@@ -13,6 +13,7 @@ import time
 import numpy as np
 import pytest
 
+from conftest import largest_prime_factor
 from orchestrator.analysis.paper import run_paper, worker_count
 from orchestrator.errors import SimulationError
 from orchestrator.running.results import read_csv
@@ -101,15 +102,6 @@ def _rms(col):
     return math.sqrt(sum(x * x for x in col) / len(col))
 
 
-def _largest_prime_factor(m):
-    f, p = 1, 2
-    while p * p <= m:
-        while m % p == 0:
-            f, m = p, m // p
-        p += 1
-    return max(f, m) if m > 1 else f
-
-
 def _chattering(t, u, t_settle):
     """docs/metrics.md, written out again: TV per second, sign changes of the nonzero
     increments, the share of the power of u - mean(u) above 5 Hz over the window's last
@@ -120,7 +112,7 @@ def _chattering(t, u, t_settle):
     signs = [d > 0 for d in du if d != 0]
     changes = sum(a != b for a, b in zip(signs, signs[1:]))
     m = len(uw)
-    while _largest_prime_factor(m) > 97:       # the FFT's rows: the window's last m
+    while largest_prime_factor(m) > 97:       # the FFT's rows: the window's last m
         m -= 1
     uf = uw[len(uw) - m:]
     x = np.array(uf) - sum(uf) / len(uf)

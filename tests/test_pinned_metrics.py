@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import largest_prime_factor
 from orchestrator.analysis.metrics import HF_CUTOFF_HZ, chattering, formation_metrics, rms
 from orchestrator.networks.network import Formation
 
@@ -267,14 +268,6 @@ def test_min_clearance_of_body_lines_by_hand():
     assert math.isnan(empty["obstacles"]["a"][0]) and math.isnan(empty["robots"]["a-b"])
 
 
-def _largest_prime_factor(m):
-    f, p = 1, 2
-    while p * p <= m:
-        while m % p == 0:
-            f, m = p, m // p
-        p += 1
-    return max(f, m)
-
 
 def test_the_first_bin_above_the_cutoff_is_numpys():
     from orchestrator.analysis.metrics import _first_above
@@ -324,7 +317,7 @@ def test_metrics_read_in_pieces_equal_those_of_whole_columns(n):
     w = u[start:]
     if len(w) >= 3:
         m = len(w)
-        while _largest_prime_factor(m) > 97:     # the spectrum's rows: the last m
+        while largest_prime_factor(m) > 97:     # the spectrum's rows: the last m
             m -= 1
         x = w[len(w) - m:] - w[len(w) - m:].mean()
         p = np.abs(np.fft.rfft(x)) ** 2
