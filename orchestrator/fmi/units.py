@@ -663,23 +663,9 @@ class InProcessUnit:
         return get, buf
 
     def writer(self, call_type: str, names: Sequence[str], table=None):
+        """``(set, buf)``: ``set()`` sets the inputs ``names`` from ``buf``."""
         buf = (ctypes.c_double * len(names))()
-        block = self.block
-        names = list(names)
-        if names == [i.name for i in self.cls.INPUTS]:
-            set_inputs = block.set_inputs          # every input, in order: one call
-
-            def set_():
-                set_inputs(buf)
-                return 0
-            return set_, buf
-
-        def set_():
-            for name, value in zip(names, buf):
-                setattr(block, name, value)
-            block.invalidate()
-            return 0
-        return set_, buf
+        return self.pusher(names, buf, range(len(names))), buf
 
     def pusher(self, names: Sequence[str], values, cols: Sequence[int]):
         """A call that sets the inputs ``names`` to ``values[cols]`` (the master's
