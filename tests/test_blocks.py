@@ -218,7 +218,10 @@ def test_concurrent_first_runs_wait_for_one_build(tmp_path):
     # Three first runs at once into an empty FMU folder: before the lock, two of three
     # failed reading a half-written FMU. Now one builds each FMU, the others wait.
     fmu_dir = tmp_path / "fmus"
-    code = ("import sys; from orchestrator.cli import main; sys.exit(main(sys.argv[1:]))")
+    # as the formation-cosim command ends (orchestrator.exit: no finalization after an
+    # FMU's library was loaded)
+    code = ("import sys; from orchestrator.cli import main; from orchestrator.exit import end; "
+            "end(main(sys.argv[1:]))")
     procs = [subprocess.Popen(
         [sys.executable, "-c", code, "-v", "run", "kinematic", "--stop", "0.05",
          "--fmu-dir", str(fmu_dir), "--out", str(tmp_path / f"run{k}"), "--quiet"],
