@@ -100,9 +100,10 @@ def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
         try:
             with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
                 z.writestr(SSD_NAME, xml)
-                for src, member in sorted(set((str(paths[n]), members[n]) for n in paths),
-                                          key=lambda p: p[1]):
-                    z.write(src, member, compress_type=zipfile.ZIP_STORED)
+                # one member per file, however many instances and spellings of it
+                files = {members[n]: paths[n] for n in paths}
+                for member in sorted(files):
+                    z.write(files[member], member, compress_type=zipfile.ZIP_STORED)
             os.replace(tmp, out)
         finally:
             tmp.unlink(missing_ok=True)
@@ -370,7 +371,7 @@ def _formation(system: ET.Element, where: str) -> Optional[Formation]:
             raise NetworkError(f"{where}: annotation {FC_TYPE} without <fc:Formation>")
         followers = {_attr(x, "name", where): _attr(x, "leader", where)
                      for x in f.findall("fc:Follower", NS)}
-        return Formation(f.get("reference", "reference"), f.get("leader", "i"), followers)
+        return Formation(_attr(f, "reference", where), _attr(f, "leader", where), followers)
     return None
 
 
