@@ -720,3 +720,374 @@ def test_each_malformed_ssd_is_refused_with_its_whole_line(typed_ssp, tmp_path, 
     with pytest.raises(NetworkError) as e:
         load_ssp(bad)
     assert str(e.value) == f"{bad}!SystemStructure.ssd{message}"
+
+
+# -- more of the reader on the hand-made SSP: every refusal with its whole line ----------
+def _p_params(edit):
+    """``edit`` applied to component p's parameter list only."""
+    def whole(text):
+        i = text.index('<ssd:Component name="p"')
+        j = text.index("</ssv:Parameters>", i)
+        return text[:i] + edit(text[i:j]) + text[j:]
+    return whole
+
+
+_P, _C = ": component 'p': ", ": component 'c': "
+BAD_HAND = {
+    "source-with-colon": (_sub('source="resources/Plant.fmu"', 'source="resources/a:b.fmu"'),
+                          _P + "'resources/a:b.fmu' is not a path inside the archive; an SSP "
+                               "refers to its FMUs as resources/NAME.fmu"),
+    "no-source": (_sub(' source="resources/Ctrl.fmu"', ''),
+                  _C + "<Component> needs the attribute 'source'"),
+    "blank-source": (_sub('source="resources/Ctrl.fmu"', 'source="  "'),
+                     _C + "<Component> needs the attribute 'source'"),
+    "no-end-connector": (_first_connection(lambda c: c.replace(' endConnector="x"', '')),
+                         ": connection 1: <Connection> needs the attribute 'endConnector'"),
+    "ssd-transformation": (_first_connection(lambda c: c[:-2] + '><ssd:LinearTransformation '
+                                             'factor="2"/></ssd:Connection>'),
+                           ": connection 1 (p.x -> c.x): transformations on connections "
+                           "are not supported"),
+    "parameter-without-name": (_sub('<ssv:Parameter name="d">', '<ssv:Parameter>'),
+                               _P + "<Parameter> needs the attribute 'name'"),
+    "real-without-value": (_sub('<ssv:Real value="0.1"/>', '<ssv:Real/>'),
+                           _P + "parameter 'd': <Real> needs the attribute 'value'"),
+    "string-without-value": (_sub('<ssv:Real value="0.1"/>', '<ssv:String/>'),
+                             _P + "parameter 'd': <ssv:String> needs the attribute 'value'"),
+    "no-value": (_sub('<ssv:Real value="0.1"/>', ''),
+                 _P + "parameter 'd': no value (ssv:Real, ssv:Integer, ssv:Boolean, "
+                      "ssv:String or ssv:Enumeration)"),
+    "boolean-in-capitals": (_sub('<ssv:Boolean value="true"/>', '<ssv:Boolean value="TRUE"/>'),
+                            _P + "parameter 'flag': 'TRUE' is not a boolean"),
+    "parameter-file-outside": (_p_params(lambda t: t), None),   # replaced below
+    "follower-without-leader": (_sub('<fc:Follower name="q" leader="p"/>',
+                                     '<fc:Follower name="q"/>'),
+                                ": <Follower> needs the attribute 'leader'"),
+    "follower-without-name": (_sub('<fc:Follower name="q" leader="p"/>',
+                                   '<fc:Follower leader="p"/>'),
+                              ": <Follower> needs the attribute 'name'"),
+    "formation-without-reference": (_sub('<fc:Formation reference="c" leader="p">',
+                                         '<fc:Formation leader="p">'),
+                                    ": <Formation> needs the attribute 'reference'"),
+    "formation-without-leader": (_sub('<fc:Formation reference="c" leader="p">',
+                                      '<fc:Formation reference="c">'),
+                                 ": <Formation> needs the attribute 'leader'"),
+    "annotation-without-formation": (_cut('<ssc:Annotation type="org.formation-cosim">',
+                                          '</ssc:Annotation></ssd:Annotations></ssd:System>'),
+                                     ": annotation org.formation-cosim without <fc:Formation>"),
+    "start-not-a-number": (_sub('startTime="0.5"', 'startTime="soon"'),
+                           ": startTime: 'soon' is not a number"),
+    "stop-not-a-number": (_sub('stopTime="2.0"', 'stopTime="later"'),
+                          ": stopTime: 'later' is not a number"),
+    "step-not-a-number": (_sub('baseStepSize="0.25"', 'baseStepSize="tiny"'),
+                          ": baseStepSize: 'tiny' is not a number"),
+    "no-step-size": (_sub(' baseStepSize="0.25"', ''),
+                     ": <FixedStepAlgorithm> needs the attribute 'baseStepSize'"),
+}
+#: parameters in a file of their own (ssd:ParameterBinding source=...), each way wrong
+_BOUND = '<ssd:ParameterBinding source="{}"/>'
+BAD_HAND["parameter-file-outside"] = (
+    _sub("<ssd:ParameterBindings>", "<ssd:ParameterBindings>" + _BOUND.format("../p.ssv")),
+    _P + "'../p.ssv' is not a path inside the archive; an SSP refers to its FMUs as "
+         "resources/NAME.fmu")
+
+
+@pytest.mark.parametrize("case", sorted(BAD_HAND))
+def test_each_malformed_hand_made_ssd_is_refused_with_its_whole_line(tmp_path, case):
+    edit, message = BAD_HAND[case]
+    good = hand_made_ssp(tmp_path / "hand.ssp")
+    bad = _ssd_edited(good, tmp_path / f"{case}.ssp", edit)
+    with pytest.raises(NetworkError) as e:
+        load_ssp(bad)
+    assert str(e.value) == f"{bad}!SystemStructure.ssd{message}"
+
+
+def _with_members(src, dst, edit=None, extra=()):
+    """``src`` copied to ``dst``, its SSD edited and ``extra`` (name, bytes) added."""
+    _ssd_edited(src, dst, edit or (lambda t: t))
+    with zipfile.ZipFile(dst, "a") as z:
+        for name, data in extra:
+            z.writestr(name, data)
+    return dst
+
+
+def test_a_parameter_file_that_is_missing_or_no_parameter_set_is_refused(tmp_path):
+    good = hand_made_ssp(tmp_path / "hand.ssp")
+    bind = _sub("<ssd:ParameterBindings>",
+                "<ssd:ParameterBindings>" + _BOUND.format("resources/p.ssv"))
+    missing = _with_members(good, tmp_path / "missing.ssp", bind)
+    with pytest.raises(NetworkError) as e:
+        load_ssp(missing)
+    assert str(e.value) == (f"{missing}!SystemStructure.ssd{_P}{missing} has no member "
+                            "'resources/p.ssv'")
+    wrong = _with_members(good, tmp_path / "wrong.ssp", bind,
+                          [("resources/p.ssv", '<ssv:Parameters xmlns:ssv="'
+                            + "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+                            + '"/>')])
+    with pytest.raises(NetworkError) as e:
+        load_ssp(wrong)
+    assert str(e.value) == f"{wrong}!resources/p.ssv: not an ssv:ParameterSet"
+
+
+def test_archive_level_refusals_name_the_file(tmp_path):
+    missing = tmp_path / "none.ssp"
+    with pytest.raises(NetworkError) as e:
+        load_ssp(missing)
+    assert str(e.value) == f"{missing}: no such SSP file"
+    good = hand_made_ssp(tmp_path / "hand.ssp")
+    no_ssd = tmp_path / "no-ssd.ssp"
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(no_ssd, "w") as zout:
+        for info in zin.infolist():
+            if info.filename != "SystemStructure.ssd":
+                zout.writestr(info, zin.read(info))
+    with pytest.raises(NetworkError) as e:
+        load_ssp(no_ssd)
+    assert str(e.value) == f"{no_ssd}: {no_ssd} has no member 'SystemStructure.ssd'"
+    outside = _with_members(good, tmp_path / "outside.ssp", extra=[("../evil.txt", b"x")])
+    with pytest.raises(NetworkError) as e:
+        load_ssp(outside)
+    assert str(e.value).startswith(f"{outside}: member '../evil.txt' would be written "
+                                   "outside the extraction")
+    broken = _ssd_edited(good, tmp_path / "broken.ssp", lambda t: t[:300])
+    with pytest.raises(NetworkError) as e:
+        load_ssp(broken)
+    assert str(e.value).startswith(f"{broken}!SystemStructure.ssd: malformed XML: ")
+
+
+def test_the_warning_of_an_experiment_without_a_step_names_the_file_and_the_step(tmp_path,
+                                                                                  caplog):
+    good = hand_made_ssp(tmp_path / "hand.ssp")
+    bare = _ssd_edited(good, tmp_path / "bare.ssp",
+                       _cut('stopTime="2.0">', "</ssd:DefaultExperiment>"))
+    with caplog.at_level("WARNING", logger="orchestrator.networks.ssp"):
+        back = load_ssp(bare)
+    assert back.experiment.step == Experiment().step
+    assert [r.getMessage() for r in caplog.records] == [
+        f"{bare}!SystemStructure.ssd: no osp:FixedStepAlgorithm step; using "
+        f"{Experiment().step} s (change it with --step)"]
+
+
+def test_ssp_import_reads_parameter_files_prefixes_booleans_and_the_fmpy_form(tmp_path):
+    # component p: its parameters written as fmpy writes them ("p.d"), booleans in
+    # each of the four forms, an empty String; component c: a second binding from a
+    # file of its own whose names get the binding's prefix ("c.ctrl_" + "k2", then
+    # fmpy's form taken off: "ctrl_k2")
+    ns = 'xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"'
+    pset = (f'<ssv:ParameterSet {ns} version="1.0" name="more"><ssv:Parameters>'
+            '<ssv:Parameter name="k2"><ssv:Real value="2.5"/></ssv:Parameter>'
+            '<ssv:Parameter name="k3"><ssv:Integer value="-4"/></ssv:Parameter>'
+            '</ssv:Parameters></ssv:ParameterSet>')
+    extra = "".join(f'<ssv:Parameter name="{k}"><ssv:{t} value="{v}"/></ssv:Parameter>'
+                    for k, t, v in [("b1", "Boolean", "1"), ("b0", "Boolean", "0"),
+                                    ("bf", "Boolean", "false"), ("s", "String", ""),
+                                    ("e", "Enumeration", "Fast")])
+
+    def edit(text):
+        text = _p_params(lambda t: t.replace('<ssv:Parameter name="d">',
+                                             '<ssv:Parameter name="p.d">') + extra)(text)
+        i = text.index('<ssd:Component name="c"')
+        j = text.index("</ssd:ParameterBindings>", i)
+        return (text[:j] + '<ssd:ParameterBinding source="resources/c.ssv" prefix="c.ctrl_"/>'
+                + text[j:])
+    path = _with_members(hand_made_ssp(tmp_path / "hand.ssp"), tmp_path / "more.ssp", edit,
+                         [("resources/c.ssv", pset)])
+    back = load_ssp(path)
+    assert list(back.blocks["p"].parameters.items()) == [
+        ("x0", -1.25), ("d", 0.1), ("flag", True), ("count", 3), ("b1", True),
+        ("b0", False), ("bf", False), ("s", ""), ("e", "Fast")]
+    assert [type(v) for v in back.blocks["p"].parameters.values()] == [
+        float, float, bool, int, bool, bool, bool, str, str]
+    assert list(back.blocks["c"].parameters.items()) == [("k1", 1e-300), ("ctrl_k2", 2.5),
+                                                         ("ctrl_k3", -4)]
+
+
+def test_ssp_import_names_defaults_and_where_it_came_from(tmp_path):
+    good = hand_made_ssp(tmp_path / "hand.ssp")
+    back = load_ssp(good)
+    assert back.name == "hand"
+    assert back.source == good and back.base == good.resolve().parent
+    unnamed = _ssd_edited(good, tmp_path / "unnamed.ssp", _sub(' name="hand"', ''))
+    assert load_ssp(unnamed).name == "sys"
+    nameless = _ssd_edited(unnamed, tmp_path / "nameless.ssp", _sub(' name="sys"', ''))
+    assert load_ssp(nameless).name == "nameless"
+    # a component without a type is an FMU (the standard's default), and a source
+    # written with Windows' separator is the same member
+    typeless = _ssd_edited(good, tmp_path / "typeless.ssp", lambda t: t.replace(
+        ' type="application/x-fmu-sharedlibrary"', '').replace(
+        'source="resources/Ctrl.fmu"', 'source="resources\\Ctrl.fmu"'))
+    assert_same_network(load_ssp(typeless), expected_hand_network(typeless))
+
+
+def test_ssp_import_keeps_dotted_connector_names_and_turns_their_wires(tmp_path):
+    # a connector name with dots ("out.x"), its wire written from the input: the
+    # component is the part before the first dot, the wire turned around
+    def edit(text):
+        text = text.replace('<ssd:Connector name="x" kind="output">',
+                            '<ssd:Connector name="out.x" kind="output">')
+        text = text.replace('<ssd:Connector name="x" kind="input">',
+                            '<ssd:Connector name="in.x" kind="input">')
+        return text.replace(connection("p.x", "c.x"),
+                            '<ssd:Connection startElement="c" startConnector="in.x" '
+                            'endElement="p" endConnector="out.x"/>')
+    path = _ssd_edited(hand_made_ssp(tmp_path / "hand.ssp"), tmp_path / "dots.ssp", edit)
+    back = load_ssp(path)
+    assert [(c.src, c.dst) for c in back.connections][0] == ("p.out.x", "c.in.x")
+
+
+def test_the_formation_annotation_is_found_after_annotations_of_other_tools(tmp_path):
+    other = '<ssc:Annotation type="com.example.layout"><x/></ssc:Annotation>'
+    path = _ssd_edited(hand_made_ssp(tmp_path / "hand.ssp"), tmp_path / "others.ssp",
+                       _sub('<ssd:Annotations><ssc:Annotation type="org.formation-cosim">',
+                            f'<ssd:Annotations>{other}<ssc:Annotation '
+                            'type="org.formation-cosim">'))
+    f = load_ssp(path).formation
+    assert (f.reference, f.leader, f.followers) == ("c", "p", {"q": "p"})
+
+
+# -- the writer: the archive's own form, refusals, member names, a formation ------------
+@pytest.fixture(scope="module")
+def typed_lib(tmp_path_factory):
+    from thirdparty import library
+    return library(tmp_path_factory.mktemp("typed_lib"))
+
+
+def _typed_pair(folder, lib, **md):
+    from test_third_party import pair
+    from thirdparty import typed_fmu
+    return pair(typed_fmu(folder, lib=lib, **md))
+
+
+def test_the_archive_has_the_ssd_deflated_and_the_fmus_stored_in_order(tmp_path, typed_lib):
+    from orchestrator.networks.ssp import export_ssp
+    from thirdparty import typed_fmu
+    # three files named alike in three folders, one of them twice under two spellings,
+    # and one whose folder sorts first and name last
+    for d in "abcz":
+        typed_fmu(tmp_path / d, name="zz.fmu" if d == "a" else "typed.fmu", lib=typed_lib)
+    net = _typed_pair(tmp_path / "b", typed_lib)
+    b = net.blocks["B"].parameters
+    net.blocks.pop("B")
+    net.add("B", str(tmp_path / "c" / "typed.fmu"), **b)
+    net.add("C", str(tmp_path / "z" / "typed.fmu"), **b)
+    net.add("D", str(tmp_path / "b" / ".." / "b" / "typed.fmu"), **b)
+    net.add("E", str(tmp_path / "a" / "zz.fmu"), **b)
+    out = export_ssp(net, tmp_path / "new" / "deeper" / "five.ssp")
+    with zipfile.ZipFile(out) as z:
+        assert z.namelist() == ["SystemStructure.ssd", "resources/typed.fmu",
+                                "resources/typed_2.fmu", "resources/typed_3.fmu",
+                                "resources/zz.fmu"]
+        infos = z.infolist()
+        assert [i.compress_type for i in infos] == [zipfile.ZIP_DEFLATED] + \
+            [zipfile.ZIP_STORED] * 4
+        assert z.read(SSD).startswith(b"<?xml version='1.0' encoding='UTF-8'?>\n"
+                                      b"<ssd:SystemStructureDescription ")
+        back = load_ssp(out)
+    sources = {n: b.fmu.split("!", 1)[1] for n, b in back.blocks.items()}
+    assert sources == {"A": "resources/typed.fmu", "B": "resources/typed_2.fmu",
+                       "C": "resources/typed_3.fmu", "D": "resources/typed.fmu",
+                       "E": "resources/zz.fmu"}
+
+
+SSD = "SystemStructure.ssd"
+
+
+def test_export_refuses_a_wrong_suffix_a_folder_and_an_existing_file(tmp_path, typed_lib):
+    from orchestrator.errors import OutputExistsError
+    from orchestrator.networks.ssp import export_ssp
+    net = _typed_pair(tmp_path / "f", typed_lib)
+    with pytest.raises(NetworkError) as e:
+        export_ssp(net, tmp_path / "pair.zip")
+    assert str(e.value) == f"{tmp_path / 'pair.zip'}: an SSP file must end in .ssp"
+    (tmp_path / "dir.ssp").mkdir()
+    with pytest.raises(NetworkError) as e:
+        export_ssp(net, tmp_path / "dir.ssp")
+    assert str(e.value) == (f"{tmp_path / 'dir.ssp'}: is a folder; give the path of the .ssp "
+                            "file to write")
+    out = tmp_path / "pair.ssp"
+    out.write_bytes(b"kept")
+    with pytest.raises(OutputExistsError) as e:
+        export_ssp(net, out)
+    assert str(e.value) == f"{out}: the file exists; pass --force to overwrite it"
+    assert out.read_bytes() == b"kept"
+    assert export_ssp(net, out, force=True) == out
+    assert zipfile.is_zipfile(out)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir.ssp", "f", "pair.ssp"]
+
+
+def test_export_builds_the_blocks_of_a_network_into_the_folder_given(tmp_path, monkeypatch,
+                                                                     typed_lib):
+    # a block reference ("WmrPlant") is built into --fmu-dir: the folder reaches the
+    # build (here a stand-in that hands back the C FMU and records where it was asked)
+    import fmus.build
+    from orchestrator.networks.ssp import export_ssp
+    from thirdparty import typed_fmu
+    fmu = typed_fmu(tmp_path / "c", lib=typed_lib)
+    asked = []
+
+    def build(name, fmu_dir, fmi=None):
+        asked.append((name, fmu_dir))
+        return fmu
+    monkeypatch.setattr(fmus.build, "build_block", build)
+    net = _typed_pair(tmp_path / "c", typed_lib)
+    net.blocks["B"].fmu = "WmrPlant"
+    export_ssp(net, tmp_path / "pair.ssp", fmu_dir=tmp_path / "built")
+    assert asked and {a for a in asked} == {("WmrPlant", tmp_path / "built")}
+
+
+def test_the_ssd_of_a_formation_with_dotted_names_reads_back_field_by_field(tmp_path,
+                                                                          typed_lib):
+    # connector names with dots split at the first dot only, and the formation as
+    # the annotation other tools skip: pinned element by element and read back
+    import xml.etree.ElementTree as ET
+    from orchestrator.networks.ssp import NS, export_ssp
+    net = _typed_pair(tmp_path / "f", typed_lib, names={"x": "pos.x", "u_r": "cmd.u.r"})
+    renamed = {"x": "pos.x", "u_r": "cmd.u.r"}
+    wires = [(c.src, c.dst) for c in net.connections]
+    net.connections = []
+    for ends in wires:
+        net.connect(*(f"{i}.{renamed.get(v, v)}" for i, v in (e.split(".") for e in ends)))
+    net.formation = Formation("A", "A", {"B": "A"})
+    net.blocks["B"].parameters["flag"] = False            # a Boolean written false
+    out = export_ssp(net, tmp_path / "f.ssp")
+    with zipfile.ZipFile(out) as z:
+        root = ET.fromstring(z.read(SSD))
+    wires = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
+              c.get("endConnector")) for c in root.iterfind(
+        "ssd:System/ssd:Connections/ssd:Connection", NS)]
+    assert [w for w in wires if "." in w[1] + w[3]] == [
+        ("A", "pos.x", "B", "cmd.u.r"), ("B", "y_ft", "A", "cmd.u.r"),
+        ("B", "pos.x", "A", "u_late")]
+    anns = root.findall("ssd:System/ssd:Annotations/ssc:Annotation", NS)
+    assert [a.attrib for a in anns] == [{"type": "org.formation-cosim"}]
+    f = anns[0].findall("*")
+    assert [(e.tag, e.attrib) for e in f] == [
+        (f"{{{NS['fc']}}}Formation", {"reference": "A", "leader": "A"})]
+    assert [(e.tag, e.attrib) for e in f[0]] == [
+        (f"{{{NS['fc']}}}Follower", {"name": "B", "leader": "A"})]
+    back = load_ssp(out)
+    for name in net.blocks:
+        back.blocks[name].fmu = net.blocks[name].fmu
+    assert_same_network(back, net)
+
+
+# -- fmpy's parameter set ----------------------------------------------------------------
+def test_fmpys_parameter_set_names_each_parameter_by_its_component_at_a_dot():
+    from orchestrator.networks.ssp import fmpy_parameter_set
+    net = Network(name="n")
+    net.add("i", "x.fmu", d=0.1, flag=True, n=3, s="text")
+    net.add("i_ctrl", "y.fmu", k1=0.5)
+    pset = fmpy_parameter_set(net)
+    assert pset.name == "formation-cosim"
+    got = [(p.name, p.type, p.value) for p in pset.parameters]
+    assert got == [("i.d", "Real", 0.1), ("i.flag", "Boolean", True), ("i.n", "Integer", 3),
+                   ("i.s", "String", "text"), ("i_ctrl.k1", "Real", 0.5)]
+    assert [type(p.value) for p in pset.parameters] == [float, bool, int, str, float]
+    names = [p.name for p in pset.parameters]
+    # what fmpy asks: does the name start with the component's name?
+    assert [n.startswith("i") for n in names] == [True, True, True, True, False]
+    assert [n.startswith("i_ctrl") for n in names] == [False] * 4 + [True]
+    assert [n.startswith("i.") for n in names] == [False] * 5   # "i.." is asked
+    # the rest of str.startswith as str has it: a start index, a tuple of prefixes
+    assert names[0].startswith("d", 2) and not names[0].startswith("i", 1)
+    assert names[4].startswith(("x", "i_")) and not names[4].startswith(("x", "y"))
+    assert names[0].startswith("i.", 0, 2) and not names[0].startswith("i.d", 0, 2)
+    assert str(names[4]) == "i_ctrl.k1"
