@@ -1091,3 +1091,89 @@ def test_fmpys_parameter_set_names_each_parameter_by_its_component_at_a_dot():
     assert names[4].startswith(("x", "i_")) and not names[4].startswith(("x", "y"))
     assert names[0].startswith("i.", 0, 2) and not names[0].startswith("i.d", 0, 2)
     assert str(names[4]) == "i_ctrl.k1"
+
+
+# -- the schedule on interfaces written by hand ----------------------------------------
+def _itf(inputs=(), outputs=(), params=(), depends=None, types=None):
+    """An interface: Real variables unless ``types`` says otherwise; ``depends``:
+    output -> the inputs it reflects at once."""
+    from orchestrator.fmi.model import Interface, Variable
+    types, depends = types or {}, depends or {}
+    itf = Interface()
+    for k, n in enumerate(params):
+        itf.parameters[n] = Variable(n, k, types.get(n, "Real"), "parameter", "fixed", "0")
+    for k, n in enumerate(inputs):
+        itf.inputs[n] = Variable(n, 100 + k, types.get(n, "Real"), "input", "continuous", "0")
+    for k, n in enumerate(outputs):
+        itf.outputs[n] = Variable(n, 200 + k, types.get(n, "Real"), "output", "continuous")
+    for n in [*depends, *outputs]:            # the order of ``depends`` first
+        itf.depends.setdefault(n, tuple(depends.get(n, ())))
+    return itf
+
+
+def _plan_by_hand(blocks, wires=(), params=None, **kw):
+    from orchestrator.running.schedule import plan
+    net = Network(name="h")
+    for name, (fmu, _) in blocks.items():
+        net.add(name, fmu, **(params or {}).get(name, {}))
+    for a, b in wires:
+        net.connect(a, b)
+    return plan(net, {n: itf for n, (_, itf) in blocks.items()}, **kw)
+
+
+def test_the_schedule_refusals_say_none_and_name_the_types_whole():
+    sink = ("sink.fmu", _itf(inputs=("u",)))
+    with pytest.raises(NetworkError) as e:
+        _plan_by_hand({"s": sink, "t": sink}, [("s.u", "t.u")])
+    assert str(e.value) == ("connection 1 (s.u -> t.u): s.u is an input of sink.fmu; a wire "
+                            "starts at an output (outputs: none)")
+    with pytest.raises(NetworkError) as e:
+        _plan_by_hand({"s": sink}, params={"s": {"k": 1.0}})
+    assert str(e.value) == ("block 's' (sink.fmu): unknown parameter 'k'; its parameters are "
+                            "none")
+    counter = ("count.fmu", _itf(inputs=("n",), types={"n": "Integer"}))
+    with pytest.raises(NetworkError) as e:
+        _plan_by_hand({"r": ("real.fmu", _itf(outputs=("y",))), "c": counter}, [("r.y", "c.n")])
+    assert str(e.value) == ("connection 1 (r.y -> c.n): r.y is Real and c.n is Integer; a wire "
+                            "joins variables of one type (Enumeration and Integer also join); "
+                            "convert in a block between them")
+
+
+@pytest.mark.parametrize("name,problem", [("a,b", "a comma or a line break"),
+                                          ('q"', "a quote at its start or end")])
+def test_an_output_whose_name_would_not_read_back_from_the_csv_is_refused(name, problem):
+    with pytest.raises(NetworkError) as e:
+        _plan_by_hand({"p": ("odd.fmu", _itf(outputs=("ok", name)))})
+    assert str(e.value) == (f"block 'p' (odd.fmu): output {name!r} has {problem} in its name, "
+                            "which would not read back from results.csv (fmpy's read_csv "
+                            "splits the header at commas); refusing it")
+
+
+def test_a_network_without_outputs_has_one_phase_and_no_columns():
+    p = _plan_by_hand({"s": ("sink.fmu", _itf(inputs=("u",))),
+                       "t": ("sink.fmu", _itf(inputs=("u",)))})
+    assert len(p.phases) == 1 and p.columns == [] and p.string_columns == []
+    assert p.order_lines() == []
+
+
+def test_a_loop_is_named_by_the_cycle_its_walk_from_the_first_output_closes():
+    # two cycles through a.u: a.y1 -> o.u and a.y2 -> o.w, both back by o.y -> a.u.
+    # The walk starts at a's first output (y1) and leaves a.u by its first dependant
+    # (y2, listed first in depends): the cycle it closes is o.y -> a.u, a.y2 -> o.w,
+    # without the lead-in a.y1 -> o.u. Instance "o" makes a key's name look like a kind.
+    blocks = {"a": ("a.fmu", _itf(inputs=("u",), outputs=("y1", "y2"),
+                                  depends={"y2": ("u",), "y1": ("u",)})),
+              "o": ("o.fmu", _itf(inputs=("u", "w"), outputs=("y",),
+                                  depends={"y": ("u", "w")}))}
+    wires = [("a.y1", "o.u"), ("o.y", "a.u"), ("a.y2", "o.w")]
+    with pytest.raises(NetworkError) as e:
+        _plan_by_hand(blocks, wires)
+    assert str(e.value).startswith("algebraic loop: o.y -> a.u, a.y2 -> o.w. ")
+    # one cycle, told from a's output, whatever the other instance is called
+    for other in ("o", "i", "b"):
+        blocks = {"a": ("a.fmu", _itf(inputs=("u",), outputs=("y",), depends={"y": ("u",)})),
+                  other: ("o.fmu", _itf(inputs=("w",), outputs=("z",),
+                                        depends={"z": ("w",)}))}
+        with pytest.raises(NetworkError) as e:
+            _plan_by_hand(blocks, [(f"{other}.z", "a.u"), ("a.y", f"{other}.w")])
+        assert str(e.value).startswith(f"algebraic loop: a.y -> {other}.w, {other}.z -> a.u. ")

@@ -193,3 +193,57 @@ def test_the_output_folder(tmp_path):
     assert str(e.value) == (f"{out}: the output folder is not empty; pass --force to "
                             "overwrite it or choose another --out")
     assert R.prepare_out_dir(out, force=True) == out
+
+
+def test_results_files_are_utf8_on_a_machine_whose_locale_is_not(tmp_path):
+    # a column named in Greek, written and read back by a process whose locale is
+    # plain ASCII (LC_ALL=C, without Python's UTF-8 coercion): the files are UTF-8
+    # whatever the machine's default, and the CSV lines end in "\n"
+    import subprocess
+    import sys
+    from pathlib import Path
+    import orchestrator
+    r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=["θ.x"],
+                    strings=[(0.0, "c.mode", "λ")])
+    R.write_csv(r, tmp_path / "here.csv")               # the same calls in this process
+    assert R.read_csv(tmp_path / "here.csv")[0] == ["time", "θ.x"]
+    code = ("import sys, numpy as np, locale\n"
+            "from orchestrator.running import results as R\n"
+            "assert locale.getpreferredencoding(False).lower() not in ('utf-8', 'utf8')\n"
+            "r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=['\\u03b8.x'],\n"
+            "                strings=[(0.0, 'c.mode', '\\u03bb')])\n"
+            "R.write_csv(r, sys.argv[1] + '/results.csv')\n"
+            "R.write_strings(r, sys.argv[1] + '/strings.csv')\n"
+            "print(ascii(R.read_csv(sys.argv[1] + '/results.csv')[0]))\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("LC_", "LANG"))}
+    env.update(LC_ALL="C", PYTHONCOERCECLOCALE="0", PYTHONUTF8="0", PYTHONIOENCODING="utf-8",
+               PYTHONPATH=str(Path(orchestrator.__file__).resolve().parents[1]))
+    out = subprocess.run([sys.executable, "-X", "utf8=0", "-c", code, str(tmp_path)], env=env,
+                         capture_output=True, text=True, encoding="utf-8", timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == r"['time', '\u03b8.x']"
+    assert (tmp_path / "results.csv").read_bytes() == b'"time","\xce\xb8.x"\n0,1.5\n'
+    assert (tmp_path / "strings.csv").read_bytes() == \
+        '"time","variable","value"\n0.0,"c.mode","λ"\n'.encode()
+
+
+def test_a_run_on_disk_gets_its_metrics_from_the_pieces_of_its_columns():
+    # a run recorded to disk gives its columns whole (reader) and in pieces (chunks):
+    # the metrics read the pieces, so a long run's summary holds one piece at a time,
+    # and they are those of the same rows in memory
+    rows = np.array([[0.0, 0.0, 0.0, 3.0, 4.0, 0.1, 0.2, 0.0],
+                     [0.1, 0.0, 0.0, 0.0, 0.0, 0.1, 0.3, 0.0],
+                     [0.2, 0.0, 0.0, 0.0, 0.0, 0.4, 0.2, 2.0]])
+    cols = ["ref.x", "ref.y", "i.x", "i.y", "i_ctrl.v", "i_ctrl.omega", "i_ctrl.guard_hits"]
+    mem = R.RunResult(rows=rows, columns=cols)
+    asked = []
+
+    def pieces(name):
+        asked.append(name)
+        c = mem.column(name)
+        return [c[:2], c[2:]]
+    disk = R.RunResult(rows=np.empty((0, 8)), columns=cols, recorded=3, reader=mem.column,
+                       chunks=pieces)
+    s_disk, s_mem = R.summary(disk, formation_net(), 0.0), R.summary(mem, formation_net(), 0.0)
+    assert s_disk == s_mem and "leader_rms" in s_disk
+    assert {"ref.x", "i.x", "i_ctrl.v", "i_ctrl.omega"} <= set(asked)
