@@ -744,3 +744,28 @@ def test_a_network_of_one_output_column_runs(blocks):
     net.add("s", f"{blocks}:Sink")
     r = simulate(net, backend="inprocess")
     assert r.columns == ["s.s"] and list(r.column("s.s")) == [0.0] * 4
+
+
+def test_a_run_names_the_block_of_a_missing_fmu_and_builds_blocks_into_its_folder(
+        tmp_path, monkeypatch):
+    import fmus.build
+    from blocks import BlockError
+    net = Network(name="n")
+    net.add("x", "missing.fmu")
+    net.experiment.stop = 0.1
+    with pytest.raises(NetworkError) as e:
+        simulate(net, backend="inprocess")
+    assert str(e.value).startswith("block 'x': unknown FMU 'missing.fmu': no such file. ")
+    # through FMUs a block is built into the folder given (a stand-in for the build
+    # that says where it was asked to build)
+    asked = []
+
+    def build(name, fmu_dir, fmi=None):
+        asked.append((name, fmu_dir))
+        raise BlockError(f"not built here ({name})")
+    monkeypatch.setattr(fmus.build, "build_block", build)
+    net.blocks["x"].fmu = "WmrPlant"
+    with pytest.raises(NetworkError) as e:
+        simulate(net, backend="fmu", fmu_dir=tmp_path / "built")
+    assert str(e.value) == "block 'x': not built here (WmrPlant)"
+    assert asked == [("WmrPlant", tmp_path / "built")]
