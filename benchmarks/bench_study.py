@@ -44,6 +44,7 @@ def make_study(backend: str, runs: int, stop: float):
 
 
 def plain_loop(study) -> dict:
+    """The study's tasks one after the other in this process, no Dask."""
     from orchestrator.studies.engine import execute, tasks_of
     from orchestrator.studies.spec import expand
     tasks, files = tasks_of(study, expand(study))
@@ -55,6 +56,16 @@ def plain_loop(study) -> dict:
         wall = time.monotonic() - t
     return {"runs": len(rows), "failed": sum(r["status"] != "ok" for r in rows),
             "tasks_s": wall, "runs_s": sum(r["wall_s"] for r in rows)}
+
+
+def fresh_loop(backend: str, runs: int, stop: float) -> dict:
+    """``plain_loop`` in a new Python process, as a worker is one: a process that has
+    run nothing yet (the loop in this process runs warm from the rounds before it)."""
+    import subprocess
+    out = subprocess.run([sys.executable, __file__, "--loop-child", backend, "--runs",
+                          str(runs), "--stop", str(stop)], capture_output=True, text=True,
+                         check=True, timeout=3600)
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def on_dask(study, workers: int) -> dict:
@@ -75,15 +86,16 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
     study = make_study(backend, runs, stop)
     res = {"backend": backend, "runs": 2 * max(1, runs // 2), "stop_s": stop,
            "repeat": repeat, "load_before": os.getloadavg()[0]}
-    rounds = {"loop": [], "dask1": [], "dask2": []}
+    rounds = {"loop": [], "dask1": [], "dask2": [], "warm_loop": []}
     for k in range(repeat):
         if k % 2:
             rounds["dask1"].append(on_dask(study, 1))
-            rounds["loop"].append(plain_loop(study))
+            rounds["loop"].append(fresh_loop(backend, runs, stop))
         else:
-            rounds["loop"].append(plain_loop(study))
+            rounds["loop"].append(fresh_loop(backend, runs, stop))
             rounds["dask1"].append(on_dask(study, 1))
         rounds["dask2"].append(on_dask(study, 2))
+        rounds["warm_loop"].append(plain_loop(study))
     res["rounds"] = rounds
     for key, got in rounds.items():
         res[key] = {k: statistics.median(g[k] for g in got) for k in got[0]}
@@ -99,6 +111,10 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
     # of which: between the runs (scheduling, transfer, the table) and inside them
     res["between_runs_s"] = per_round(lambda lo, d1, d2: (d1["tasks_s"] - d1["runs_s"]) / n)
     res["inside_runs"] = per_round(lambda lo, d1, d2: d1["runs_s"] / lo["runs_s"] - 1)
+    # the same loop in this process, warm from the rounds before (not the yardstick: a
+    # worker is a new process each study; shown for what warming up is worth)
+    res["overhead_vs_warm_loop"] = statistics.median(
+        d1["tasks_s"] / w["tasks_s"] - 1 for d1, w in zip(rounds["dask1"], rounds["warm_loop"]))
     loop, d1, d2 = res["loop"]["tasks_s"], res["dask1"]["tasks_s"], res["dask2"]["tasks_s"]
     res["runs_per_core_hour"] = {"loop": n / loop * 3600, "dask1": n / d1 * 3600,
                                  "dask2": n / (2 * d2) * 3600}
@@ -120,7 +136,8 @@ def report(res: dict) -> str:
             f"run {100 * r['overhead_per_run']:+.1f} % ({r['overhead_per_run_s'] * 1000:+.0f} ms; "
             f"target <= 5 %: {'met' if r['targets']['overhead <= 5%'] else 'NOT met'}; "
             f"{r['between_runs_s'] * 1000:.1f} ms between runs, the runs themselves "
-            f"{100 * r['inside_runs']:+.1f} %)\n"
+            f"{100 * r['inside_runs']:+.1f} %; against the loop in this process, warm: "
+            f"{100 * r['overhead_vs_warm_loop']:+.1f} %)\n"
             f"  runs per core-hour: loop {rph['loop']:.0f}, 1 worker {rph['dask1']:.0f}, "
             f"2 workers {rph['dask2']:.0f}; load average {r['load_before']:.2f} -> "
             f"{r['load_after']:.2f}")
@@ -133,7 +150,11 @@ def main(argv=None) -> int:
     ap.add_argument("--backends", default="inprocess,fmu")
     ap.add_argument("--repeat", type=int, default=5, help="rounds; medians reported")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--loop-child", metavar="BACKEND", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.loop_child:                     # fresh_loop's process: the loop, as JSON
+        print(json.dumps(plain_loop(make_study(args.loop_child, args.runs, args.stop))))
+        return 0
     out = []
     for backend in args.backends.split(","):
         res = bench(backend.strip(), args.runs, args.stop, args.repeat)

@@ -581,3 +581,23 @@ def test_an_fmu_logs_safely_after_fmpy_simulated_another_in_the_same_process(tmp
     code, _, err = run_cli(capsys, "validate", toml)
     assert code == 1 and "wrong GUID" in err, err
     assert spied == [] and len(spies) == 200
+
+
+def test_a_network_whose_every_output_is_a_string_runs(tmp_path):
+    # the FMU with its numeric outputs left out of its modelDescription: no numeric
+    # column at all, the table is the time alone and every String change is kept
+    from thirdparty import VARIABLES
+    numeric = [v[0] for v in VARIABLES if v[3] == "output" and v[1] != "String"]
+    fmu = typed_fmu(tmp_path / "fmus", drop=numeric)
+    net = Network(name="strings")
+    net.experiment.stop, net.experiment.step = 0.3, 0.1
+    net.add("A", str(fmu), label="A")
+    net.add("B", str(fmu))
+    net.connect("A.s_out", "B.s_in")
+    r = simulate(net)
+    assert r.columns == [] and r.rows.shape == (4, 1)
+    assert list(r.column("time")) == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    assert [(t, v) for t, n, v in r.strings if n == "A.s_out"] == [
+        (0.0, "A#0"), (pytest.approx(0.1), "A#1"), (pytest.approx(0.2), "A#2"),
+        (pytest.approx(0.3), "A#3")]
+    assert [v for _, n, v in r.strings if n == "B.s_echo"] == ["A#0", "A#1", "A#2", "A#3"]

@@ -56,12 +56,15 @@ def headers() -> Path:
 
 
 def model_description(guid=GUID, identifier="typed", fmi_version="2.0", cosim=True,
-                      names=None, generation_tool="handwritten C", order=()) -> str:
+                      names=None, generation_tool="handwritten C", order=(),
+                      drop=()) -> str:
     """``order``: variables to list first, in that order (the rest follow as in
-    ``VARIABLES``): the library reads them by value reference, whatever the order."""
+    ``VARIABLES``): the library reads them by value reference, whatever the order.
+    ``drop``: variables left out (the library does not miss them)."""
     names = names or {}
     first = [v for n in order for v in VARIABLES if v[0] == n]
-    variables = first + [v for v in VARIABLES if v not in first]
+    variables = [v for v in first + [v for v in VARIABLES if v not in first]
+                 if v[0] not in drop]
     index = {v[0]: k for k, v in enumerate(variables, 1)}
     out = [f'<?xml version="1.0" encoding="UTF-8"?>',
            f'<fmiModelDescription fmiVersion="{fmi_version}" modelName="typed" '
@@ -89,9 +92,9 @@ def model_description(guid=GUID, identifier="typed", fmi_version="2.0", cosim=Tr
         out.append(f'    <ScalarVariable {attrs}><{typ}{inner}/></ScalarVariable>')
     out.append('  </ModelVariables>')
     out.append('  <ModelStructure><Outputs>')
-    outputs = sorted(DEPENDS, key=index.get)        # in the order of their indices
+    outputs = sorted((o for o in DEPENDS if o in index), key=index.get)   # by index
     for o in outputs:
-        d = " ".join(str(index[i]) for i in DEPENDS[o])
+        d = " ".join(str(index[i]) for i in DEPENDS[o] if i in index)
         out.append(f'    <Unknown index="{index[o]}" dependencies="{d}"/>')
     out.append('  </Outputs><InitialUnknowns>')
     for o in outputs:
