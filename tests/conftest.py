@@ -155,3 +155,24 @@ def largest_prime_factor(m: int) -> int:
             f, m = p, m // p
         p += 1
     return max(f, m)
+
+
+def python_in_ascii_locale(code: str, *args, timeout: float = 120):
+    """Run ``code`` (``python -c``, ASCII source) in a process whose locale is plain
+    ASCII: LC_ALL=C without Python's UTF-8 mode or locale coercion, so a file opened
+    without an encoding would be ASCII there. The package is imported from where this
+    process has it (under mutmut: the mutated copy)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+    import orchestrator
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("LC_", "LANG"))}
+    env.update(LC_ALL="C", PYTHONCOERCECLOCALE="0", PYTHONUTF8="0", PYTHONIOENCODING="utf-8",
+               PYTHONPATH=str(Path(orchestrator.__file__).resolve().parents[1]))
+    code = ("import locale\nassert locale.getpreferredencoding(False).lower() not in "
+            "('utf-8', 'utf8')\n" + code)
+    out = subprocess.run([sys.executable, "-X", "utf8=0", "-c", code, *map(str, args)],
+                         env=env, capture_output=True, text=True, encoding="utf-8",
+                         timeout=timeout)
+    assert out.returncode == 0, out.stderr
+    return out.stdout

@@ -390,3 +390,17 @@ def test_write_template_where_and_when(tmp_path, monkeypatch):
             write_template("plant", "Bot", tmp_path / bad)
         assert str(e.value) == (f"new plant Bot --out {tmp_path / bad}: the file must be a .py "
                                 "file with a Python module name (letters, digits, underscores)")
+
+
+def test_a_template_named_in_greek_is_utf8_on_a_machine_whose_locale_is_not(tmp_path):
+    # a Python class name may be any identifier; its template is UTF-8 whatever the
+    # machine's default (here a process whose locale is plain ASCII)
+    from conftest import python_in_ascii_locale
+    here = write_template("controller", "Θeta", tmp_path / "here.py")   # in this process too
+    assert "class Θeta(" in here.read_text(encoding="utf-8")
+    python_in_ascii_locale("import sys\nfrom pathlib import Path\n"
+                           "from blocks.templates import write_template\n"
+                           "write_template('controller', '\\u0398eta', "
+                           "Path(sys.argv[1]) / 'theta.py')\n", tmp_path)
+    assert (tmp_path / "theta.py").read_bytes() == here.read_bytes().replace(
+        b"here.py", b"theta.py")

@@ -1177,3 +1177,19 @@ def test_a_loop_is_named_by_the_cycle_its_walk_from_the_first_output_closes():
         with pytest.raises(NetworkError) as e:
             _plan_by_hand(blocks, [(f"{other}.z", "a.u"), ("a.y", f"{other}.w")])
         assert str(e.value).startswith(f"algebraic loop: a.y -> {other}.w, {other}.z -> a.u. ")
+
+
+def test_a_network_file_named_in_greek_is_utf8_on_a_machine_whose_locale_is_not(tmp_path):
+    from conftest import python_in_ascii_locale
+    net = Network(name="θ-wedge")
+    net.add("p", "WmrPlant", d=0.25)
+    save_toml(net, tmp_path / "here.toml")               # the same calls in this process
+    assert load_toml(tmp_path / "here.toml").name == "θ-wedge"
+    out = python_in_ascii_locale(
+        "import sys\nfrom orchestrator.networks.network import Network, load_toml, "
+        "save_toml\nnet = Network(name='\\u03b8-wedge')\nnet.add('p', 'WmrPlant', d=0.25)\n"
+        "save_toml(net, sys.argv[1] + '/n.toml')\n"
+        "print(ascii(load_toml(sys.argv[1] + '/here.toml').name))\n", tmp_path)
+    assert out.strip() == r"'\u03b8-wedge'"
+    assert (tmp_path / "n.toml").read_bytes() == (tmp_path / "here.toml").read_bytes()
+    assert "θ-wedge".encode() in (tmp_path / "n.toml").read_bytes()

@@ -197,31 +197,21 @@ def test_the_output_folder(tmp_path):
 
 def test_results_files_are_utf8_on_a_machine_whose_locale_is_not(tmp_path):
     # a column named in Greek, written and read back by a process whose locale is
-    # plain ASCII (LC_ALL=C, without Python's UTF-8 coercion): the files are UTF-8
-    # whatever the machine's default, and the CSV lines end in "\n"
-    import subprocess
-    import sys
-    from pathlib import Path
-    import orchestrator
-    r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=["θ.x"],
-                    strings=[(0.0, "c.mode", "λ")])
+    # plain ASCII: the files are UTF-8 whatever the machine's default, and the CSV
+    # lines end in "\n"
+    from conftest import python_in_ascii_locale
+    r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=["θ.x"])
     R.write_csv(r, tmp_path / "here.csv")               # the same calls in this process
     assert R.read_csv(tmp_path / "here.csv")[0] == ["time", "θ.x"]
-    code = ("import sys, numpy as np, locale\n"
-            "from orchestrator.running import results as R\n"
-            "assert locale.getpreferredencoding(False).lower() not in ('utf-8', 'utf8')\n"
-            "r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=['\\u03b8.x'],\n"
-            "                strings=[(0.0, 'c.mode', '\\u03bb')])\n"
-            "R.write_csv(r, sys.argv[1] + '/results.csv')\n"
-            "R.write_strings(r, sys.argv[1] + '/strings.csv')\n"
-            "print(ascii(R.read_csv(sys.argv[1] + '/results.csv')[0]))\n")
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("LC_", "LANG"))}
-    env.update(LC_ALL="C", PYTHONCOERCECLOCALE="0", PYTHONUTF8="0", PYTHONIOENCODING="utf-8",
-               PYTHONPATH=str(Path(orchestrator.__file__).resolve().parents[1]))
-    out = subprocess.run([sys.executable, "-X", "utf8=0", "-c", code, str(tmp_path)], env=env,
-                         capture_output=True, text=True, encoding="utf-8", timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == r"['time', '\u03b8.x']"
+    out = python_in_ascii_locale(
+        "import sys, numpy as np\n"
+        "from orchestrator.running import results as R\n"
+        "r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=['\\u03b8.x'],\n"
+        "                strings=[(0.0, 'c.mode', '\\u03bb')])\n"
+        "R.write_csv(r, sys.argv[1] + '/results.csv')\n"
+        "R.write_strings(r, sys.argv[1] + '/strings.csv')\n"
+        "print(ascii(R.read_csv(sys.argv[1] + '/results.csv')[0]))\n", tmp_path)
+    assert out.strip() == r"['time', '\u03b8.x']"
     assert (tmp_path / "results.csv").read_bytes() == b'"time","\xce\xb8.x"\n0,1.5\n'
     assert (tmp_path / "strings.csv").read_bytes() == \
         '"time","variable","value"\n0.0,"c.mode","λ"\n'.encode()
