@@ -173,8 +173,7 @@ def write_summary(data: dict, path: Path) -> None:
     _atomic_write(Path(path), lambda fh: json.dump(data, fh, indent=2))
 
 
-def prepare_out_dir(out: Path, force: bool, marker: str = "summary.json",
-                    create: bool = True) -> Path:
+def prepare_out_dir(out: Path, force: bool, create: bool = True) -> Path:
     """Refuse a non-empty ``out`` without ``force``; make it (``create``)."""
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not force:
