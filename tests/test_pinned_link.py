@@ -104,3 +104,13 @@ def test_the_seed_chooses_the_draws():
 
 def test_the_outputs_are_the_channels_and_lost():
     assert [o.name for o in Link.OUTPUTS] == [*CHANNELS, "lost"]
+
+
+def test_a_delay_of_one_step_and_of_a_million_is_taken_and_one_more_is_not():
+    from blocks import ParameterError
+    for delay in (1.0, 1e6):
+        Link(name="l", delay=delay).initialize(0.0)
+    for delay in (0.0, 1e6 + 1):
+        with pytest.raises(ParameterError) as e:
+            Link(name="l", delay=delay).initialize(0.0)
+        assert "must be a whole number from 1 to 1e+06" in str(e.value)

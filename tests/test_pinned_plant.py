@@ -252,3 +252,19 @@ def test_step_operators_are_exact_to_a_few_ulps_where_a_bare_series_is_not(a, to
     from plant.linear import step_operators
     phi, _, _ = step_operators([[a]], [], 1.0)
     assert abs(phi[0][0] / math.exp(a) - 1.0) <= tol
+
+
+def test_steps_share_their_operators_only_within_round_off():
+    # the same step size to 1e-12 (the master's round-off) reuses the operators: the
+    # second step equals one of exactly h; one longer by 1e-6 gets its own
+    def two_steps(h2):
+        p = WmrDynamicPlant(c_f=0.05)
+        p.initialize(0.0)
+        p.set_inputs([0.2, 0.1, 0, 0, 0, 0, 0, 0])
+        p.step(0.0, 0.01)
+        p.step(0.01, h2)
+        return outputs(p)
+    same = two_steps(0.01)
+    assert two_steps(0.01 * (1 + 1e-12)) == same
+    longer = two_steps(0.01 * (1 + 1e-6))
+    assert longer["v"] != same["v"] and longer["v"] == pytest.approx(same["v"], rel=1e-5)
