@@ -22,6 +22,7 @@ import os
 import shutil
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, List, Optional
@@ -460,13 +461,7 @@ def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
     plugin, shipped = _shipping(study, nets, fmu_dir)
     digest = plugin.digest if plugin else None
     t = time.monotonic()
-    client, cluster = _client(scheduler, workers)
-    try:
-        if plugin is not None:
-            client.register_plugin(plugin)
-        client.run(_warm_up)
-        if cluster is not None:                # ours: one core per worker
-            pin_workers(client)
+    with study_client(scheduler, workers, plugin) as client:
         outcome.cluster_s = time.monotonic() - t
         t = time.monotonic()
         outcome.dashboard = _dashboard(client)
@@ -499,6 +494,23 @@ def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
             if on_row is not None:
                 on_row(row)
         outcome.tasks_s = time.monotonic() - t
+
+
+@contextmanager
+def study_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
+                 plugin: Optional[ShipFiles] = None):
+    """The client a study's tasks are sent to: the cluster at ``scheduler``, or a local
+    cluster of ``workers`` single-threaded worker processes (``WORKER_CONFIG``, each
+    pinned to a core of its own); ``plugin`` ships the FMUs to every worker; each
+    worker has imported what a run needs. Closed, with its cluster, on leaving."""
+    client, cluster = _client(scheduler, workers)
+    try:
+        if plugin is not None:
+            client.register_plugin(plugin)
+        client.run(_warm_up)
+        if cluster is not None:                # ours: one core per worker
+            pin_workers(client)
+        yield client
     finally:
         for closing in (client, cluster):
             if closing is None:
