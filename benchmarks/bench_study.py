@@ -9,16 +9,22 @@ backend, in this order:
 
 * ``loop``: the same tasks run one after the other in this process by the function the
   workers run (``orchestrator.studies.engine.execute``), no Dask;
-* ``dask1``, ``dask2``: ``run_study`` on a LocalCluster of 1 and of 2 worker processes.
+* ``dask1``, ``dask2``: ``run_study`` on a LocalCluster of 1 and of 2 worker processes;
+* ``paired``: each task twice, on a 1-worker cluster (submitted and its result awaited
+  in the client) and in the loop, the order swapping from task to task.
 
-Measured: the task phase of each study (first task submitted to last row written), and
-the cluster's start apart, in ``--repeat`` rounds (loop and 1 worker in alternating
-order); each ratio is taken within a round, and the median of the rounds is reported.
-Targets: dask2 / dask1 speed-up >= 1.8; Dask's overhead per run, ``(dask1 - loop) /
-loop``, <= 5 %, split into the time between runs (scheduling, transfer, the table) and
-the runs' own time on the worker against the loop's. Runs per core-hour = runs / (task phase x
-workers) x 3600. The load average is printed with the numbers: on a shared machine the
-speed-up says as much about the other users as about Dask.
+Measured, in ``--repeat`` rounds (loop and 1 worker in alternating order): the task
+phase of each study (first task submitted to last row written; the cluster's start
+apart) and the pairs. Targets: dask2 / dask1 speed-up >= 1.8 (within each round, the
+median of the rounds); Dask's overhead per run <= 5 %: what a worker adds inside a run
+(the pairs: a run on the worker against the same run in the loop a second before or
+after it) plus what it adds between runs (the 1-worker study's task phase less its
+runs' own time), over a run's time in the loop. The pairs cancel the machine's drift,
+which on this shared host moves a 12 s window by 10 % and more; the totals of the loop
+and of the 1-worker study one after the other, and the time of each run awaited through
+the scheduler (its round trip in full, which a study overlaps with the runs), are
+reported beside it. Runs per core-hour = runs / (task phase x workers) x 3600. The load
+average is printed with the numbers.
 """
 from __future__ import annotations
 
@@ -58,14 +64,33 @@ def plain_loop(study) -> dict:
             "tasks_s": wall, "runs_s": sum(r["wall_s"] for r in rows)}
 
 
-def fresh_loop(backend: str, runs: int, stop: float) -> dict:
-    """``plain_loop`` in a new Python process, as a worker is one: a process that has
-    run nothing yet (the loop in this process runs warm from the rounds before it)."""
-    import subprocess
-    out = subprocess.run([sys.executable, __file__, "--loop-child", backend, "--runs",
-                          str(runs), "--stop", str(stop)], capture_output=True, text=True,
-                         check=True, timeout=3600)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+def paired(study) -> dict:
+    """Each run of the study twice, on a 1-worker local cluster (submitted, and waited
+    for in the client: scheduling, transfer and the run) and in this process's loop,
+    one after the other, the order swapping from run to run: the machine's drift, which
+    is larger than the overhead over a 12 s window, falls on both alike."""
+    from orchestrator.studies.engine import ShipFiles, execute, study_client, tasks_of
+    from orchestrator.studies.spec import expand
+    tasks, files = tasks_of(study, expand(study))
+    on, inside, here = [], [], []
+    with tempfile.TemporaryDirectory(prefix="fcosim_bench_study_") as tmp, \
+            study_client(workers=1, plugin=ShipFiles(files) if files else None) as client:
+        for name, data in files.items():
+            (Path(tmp) / name).write_bytes(data)
+        for k, task in enumerate(tasks):
+            for side in ((0, 1) if k % 2 else (1, 0)):
+                t = time.perf_counter()
+                if side == 0:
+                    row = client.submit(execute, task, pure=False).result()["row"]
+                    on.append(time.perf_counter() - t)
+                    inside.append(row["wall_s"])
+                else:
+                    row = execute(task, fmu_dir=Path(tmp))["row"]
+                    here.append(time.perf_counter() - t)
+                assert row["status"] == "ok", row["reason"]
+    return {"round_trips_s": sum(on), "on_worker_s": sum(inside), "loop_s": sum(here),
+            "inside_runs": sum(inside) / sum(here) - 1,
+            "round_trip": sum(on) / sum(here) - 1}
 
 
 def on_dask(study, workers: int) -> dict:
@@ -86,16 +111,16 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
     study = make_study(backend, runs, stop)
     res = {"backend": backend, "runs": 2 * max(1, runs // 2), "stop_s": stop,
            "repeat": repeat, "load_before": os.getloadavg()[0]}
-    rounds = {"loop": [], "dask1": [], "dask2": [], "warm_loop": []}
+    rounds = {"loop": [], "dask1": [], "dask2": [], "paired": []}
     for k in range(repeat):
         if k % 2:
             rounds["dask1"].append(on_dask(study, 1))
-            rounds["loop"].append(fresh_loop(backend, runs, stop))
+            rounds["loop"].append(plain_loop(study))
         else:
-            rounds["loop"].append(fresh_loop(backend, runs, stop))
+            rounds["loop"].append(plain_loop(study))
             rounds["dask1"].append(on_dask(study, 1))
         rounds["dask2"].append(on_dask(study, 2))
-        rounds["warm_loop"].append(plain_loop(study))
+        rounds["paired"].append(paired(study))
     res["rounds"] = rounds
     for key, got in rounds.items():
         res[key] = {k: statistics.median(g[k] for g in got) for k in got[0]}
@@ -106,15 +131,19 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
         return statistics.median(f(lo, d1, d2) for lo, d1, d2 in zip(
             rounds["loop"], rounds["dask1"], rounds["dask2"]))
     res["speedup_2_over_1"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / d2["tasks_s"])
-    res["overhead_per_run"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / lo["tasks_s"] - 1)
-    res["overhead_per_run_s"] = per_round(lambda lo, d1, d2: (d1["tasks_s"] - lo["tasks_s"]) / n)
-    # of which: between the runs (scheduling, transfer, the table) and inside them
+    # Dask's overhead per run: what a worker adds inside a run (from the pairs: its
+    # run against the same run in the loop a second apart) and between runs (from the
+    # 1-worker study: its task phase less its runs' own time), over a run in the loop
     res["between_runs_s"] = per_round(lambda lo, d1, d2: (d1["tasks_s"] - d1["runs_s"]) / n)
-    res["inside_runs"] = per_round(lambda lo, d1, d2: d1["runs_s"] / lo["runs_s"] - 1)
-    # the same loop in this process, warm from the rounds before (not the yardstick: a
-    # worker is a new process each study; shown for what warming up is worth)
-    res["overhead_vs_warm_loop"] = statistics.median(
-        d1["tasks_s"] / w["tasks_s"] - 1 for d1, w in zip(rounds["dask1"], rounds["warm_loop"]))
+    res["inside_runs"] = statistics.median(p["inside_runs"] for p in rounds["paired"])
+    run_s = res["loop"]["tasks_s"] / n
+    res["overhead_per_run"] = res["inside_runs"] + res["between_runs_s"] / run_s
+    res["overhead_per_run_s"] = res["overhead_per_run"] * run_s
+    # bounds and cross-checks: each run waited for through the scheduler (the round trip
+    # in full, which a study overlaps with the runs), and the totals of the loop and the
+    # 1-worker study one after the other (within the machine's drift between them)
+    res["round_trip"] = statistics.median(p["round_trip"] for p in rounds["paired"])
+    res["overhead_totals"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / lo["tasks_s"] - 1)
     loop, d1, d2 = res["loop"]["tasks_s"], res["dask1"]["tasks_s"], res["dask2"]["tasks_s"]
     res["runs_per_core_hour"] = {"loop": n / loop * 3600, "dask1": n / d1 * 3600,
                                  "dask2": n / (2 * d2) * 3600}
@@ -132,12 +161,14 @@ def report(res: dict) -> str:
             f"(+{r['dask1']['cluster_s']:.1f} s start) | 2 workers {r['dask2']['tasks_s']:.1f} s "
             f"(+{r['dask2']['cluster_s']:.1f} s start)\n"
             f"  speed-up 2 / 1 workers {r['speedup_2_over_1']:.2f} x (target >= 1.8: "
-            f"{'met' if r['targets']['speedup >= 1.8'] else 'NOT met'}); Dask overhead per "
-            f"run {100 * r['overhead_per_run']:+.1f} % ({r['overhead_per_run_s'] * 1000:+.0f} ms; "
-            f"target <= 5 %: {'met' if r['targets']['overhead <= 5%'] else 'NOT met'}; "
-            f"{r['between_runs_s'] * 1000:.1f} ms between runs, the runs themselves "
-            f"{100 * r['inside_runs']:+.1f} %; against the loop in this process, warm: "
-            f"{100 * r['overhead_vs_warm_loop']:+.1f} %)\n"
+            f"{'met' if r['targets']['speedup >= 1.8'] else 'NOT met'})\n"
+            f"  Dask's overhead per run {100 * r['overhead_per_run']:+.1f} % "
+            f"({r['overhead_per_run_s'] * 1000:+.1f} ms; target <= 5 %: "
+            f"{'met' if r['targets']['overhead <= 5%'] else 'NOT met'}) = inside the runs "
+            f"{100 * r['inside_runs']:+.1f} % (pairs) + {r['between_runs_s'] * 1000:.1f} ms "
+            f"between runs; each run awaited through the scheduler "
+            f"{100 * r['round_trip']:+.1f} %; from the totals one after the other "
+            f"{100 * r['overhead_totals']:+.1f} %\n"
             f"  runs per core-hour: loop {rph['loop']:.0f}, 1 worker {rph['dask1']:.0f}, "
             f"2 workers {rph['dask2']:.0f}; load average {r['load_before']:.2f} -> "
             f"{r['load_after']:.2f}")
@@ -148,13 +179,9 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=40)
     ap.add_argument("--stop", type=float, default=40.0)
     ap.add_argument("--backends", default="inprocess,fmu")
-    ap.add_argument("--repeat", type=int, default=5, help="rounds; medians reported")
+    ap.add_argument("--repeat", type=int, default=3, help="rounds; medians reported")
     ap.add_argument("--json", type=Path, default=None)
-    ap.add_argument("--loop-child", metavar="BACKEND", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.loop_child:                     # fresh_loop's process: the loop, as JSON
-        print(json.dumps(plain_loop(make_study(args.loop_child, args.runs, args.stop))))
-        return 0
     out = []
     for backend in args.backends.split(","):
         res = bench(backend.strip(), args.runs, args.stop, args.repeat)
