@@ -10,21 +10,20 @@ backend, in this order:
 * ``loop``: the same tasks run one after the other in this process by the function the
   workers run (``orchestrator.studies.engine.execute``), no Dask;
 * ``dask1``, ``dask2``: ``run_study`` on a LocalCluster of 1 and of 2 worker processes;
-* ``paired``: each task twice, on a 1-worker cluster (submitted and its result awaited
-  in the client) and in the loop, the order swapping from task to task.
+* ``side_by_side``: a 1-worker study and the same tasks in a plain loop at the same
+  time, each on a core of its own: the worker with this process (its scheduler, nanny
+  and client) on one, a new Python process without Dask running the loop on the other.
 
-Measured, in ``--repeat`` rounds (loop and 1 worker in alternating order): the task
-phase of each study (first task submitted to last row written; the cluster's start
-apart) and the pairs. Targets: dask2 / dask1 speed-up >= 1.8 (within each round, the
-median of the rounds); Dask's overhead per run <= 5 %: what a worker adds inside a run
-(the pairs: a run on the worker against the same run in the loop a second before or
-after it) plus what it adds between runs (the 1-worker study's task phase less its
-runs' own time), over a run's time in the loop. The pairs cancel the machine's drift,
-which on this shared host moves a 12 s window by 10 % and more; the totals of the loop
-and of the 1-worker study one after the other, and the time of each run awaited through
-the scheduler (its round trip in full, which a study overlaps with the runs), are
-reported beside it. Runs per core-hour = runs / (task phase x workers) x 3600. The load
-average is printed with the numbers.
+Measured, in ``--repeat`` rounds (loop and 1 worker in alternating order, the two cores
+of ``side_by_side`` swapping): the task phase of each study (first task submitted to
+last row written; the cluster's start apart). Targets: dask2 / dask1 speed-up >= 1.8
+(within each round, the median of the rounds); Dask's overhead per run <= 5 %: the
+study's task phase over the loop's beside it, minus 1 (the median of the rounds). Side
+by side, both see the machine's drift of the same seconds, which on this shared host
+moves a 12 s window by 10 % and more; the totals of the loop and of the 1-worker study
+one after the other are reported beside it, and the time between runs (the 1-worker
+study's task phase less its runs' own time). Runs per core-hour = runs / (task phase x
+workers) x 3600. The load average is printed with the numbers.
 """
 from __future__ import annotations
 
@@ -64,33 +63,52 @@ def plain_loop(study) -> dict:
             "tasks_s": wall, "runs_s": sum(r["wall_s"] for r in rows)}
 
 
-def paired(study) -> dict:
-    """Each run of the study twice, on a 1-worker local cluster (submitted, and waited
-    for in the client: scheduling, transfer and the run) and in this process's loop,
-    one after the other, the order swapping from run to run: the machine's drift, which
-    is larger than the overhead over a 12 s window, falls on both alike."""
-    from orchestrator.studies.engine import ShipFiles, execute, study_client, tasks_of
+def side_by_side(study, runs: int, stop: float, swap: bool) -> dict:
+    """A 1-worker study (``run_study``) and the same runs in a plain loop *at the same
+    time*, each on a core of its own: on one core the worker with this process (its
+    scheduler, nanny and client: every cost of Dask's), on the other a new Python
+    process without Dask running ``plain_loop``. Both see the machine's drift of the
+    same seconds. ``swap`` exchanges the cores."""
+    import subprocess
+    from orchestrator.studies.engine import run_study
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) < 2:
+        return {}
+    dask_core, loop_core = (cores[1], cores[0]) if swap else (cores[0], cores[1])
+    child = subprocess.Popen([sys.executable, __file__, "--loop-child", study.backend,
+                              "--runs", str(runs), "--stop", str(stop), "--core",
+                              str(loop_core)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                             text=True)
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        os.sched_setaffinity(0, {dask_core})     # the cluster's processes inherit it
+        child.stdin.write("go\n")
+        child.stdin.flush()
+        with tempfile.TemporaryDirectory(prefix="fcosim_bench_study_") as tmp:
+            rows = []
+            o = run_study(study, Path(tmp) / "out", workers=1, quiet=True, plots=False,
+                          on_row=rows.append)
+        loop = json.loads(child.stdout.readline())
+        child.wait(timeout=600)
+    finally:
+        os.sched_setaffinity(0, set(cores))
+        if child.poll() is None:
+            child.kill()
+    return {"dask_s": o.tasks_s, "loop_s": loop["tasks_s"], "dask_core": dask_core,
+            "overhead": o.tasks_s / loop["tasks_s"] - 1,
+            "inside_runs": sum(r["wall_s"] for r in rows) / loop["runs_s"] - 1}
+
+
+def _loop_child(backend: str, runs: int, stop: float, core: int) -> None:
+    """``side_by_side``'s other process: pinned, ready, then the loop on "go"."""
+    os.sched_setaffinity(0, {core})
+    study = make_study(backend, runs, stop)
+    from orchestrator.studies.engine import tasks_of   # the imports before the start
     from orchestrator.studies.spec import expand
-    tasks, files = tasks_of(study, expand(study))
-    on, inside, here = [], [], []
-    with tempfile.TemporaryDirectory(prefix="fcosim_bench_study_") as tmp, \
-            study_client(workers=1, plugin=ShipFiles(files) if files else None) as client:
-        for name, data in files.items():
-            (Path(tmp) / name).write_bytes(data)
-        for k, task in enumerate(tasks):
-            for side in ((0, 1) if k % 2 else (1, 0)):
-                t = time.perf_counter()
-                if side == 0:
-                    row = client.submit(execute, task, pure=False).result()["row"]
-                    on.append(time.perf_counter() - t)
-                    inside.append(row["wall_s"])
-                else:
-                    row = execute(task, fmu_dir=Path(tmp))["row"]
-                    here.append(time.perf_counter() - t)
-                assert row["status"] == "ok", row["reason"]
-    return {"round_trips_s": sum(on), "on_worker_s": sum(inside), "loop_s": sum(here),
-            "inside_runs": sum(inside) / sum(here) - 1,
-            "round_trip": sum(on) / sum(here) - 1}
+    tasks_of(study, expand(study))
+    print("ready", flush=True)
+    sys.stdin.readline()
+    print(json.dumps(plain_loop(study)), flush=True)
 
 
 def on_dask(study, workers: int) -> dict:
@@ -111,7 +129,7 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
     study = make_study(backend, runs, stop)
     res = {"backend": backend, "runs": 2 * max(1, runs // 2), "stop_s": stop,
            "repeat": repeat, "load_before": os.getloadavg()[0]}
-    rounds = {"loop": [], "dask1": [], "dask2": [], "paired": []}
+    rounds = {"loop": [], "dask1": [], "dask2": [], "side_by_side": []}
     for k in range(repeat):
         if k % 2:
             rounds["dask1"].append(on_dask(study, 1))
@@ -120,7 +138,7 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
             rounds["loop"].append(plain_loop(study))
             rounds["dask1"].append(on_dask(study, 1))
         rounds["dask2"].append(on_dask(study, 2))
-        rounds["paired"].append(paired(study))
+        rounds["side_by_side"].append(side_by_side(study, runs, stop, swap=bool(k % 2)))
     res["rounds"] = rounds
     for key, got in rounds.items():
         res[key] = {k: statistics.median(g[k] for g in got) for k in got[0]}
@@ -131,18 +149,19 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
         return statistics.median(f(lo, d1, d2) for lo, d1, d2 in zip(
             rounds["loop"], rounds["dask1"], rounds["dask2"]))
     res["speedup_2_over_1"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / d2["tasks_s"])
-    # Dask's overhead per run: what a worker adds inside a run (from the pairs: its
-    # run against the same run in the loop a second apart) and between runs (from the
-    # 1-worker study: its task phase less its runs' own time), over a run in the loop
+    # Dask's overhead per run: the 1-worker study against the plain loop run beside it
+    # at the same time (``side_by_side``), the median of the rounds
+    sides = [x for x in rounds["side_by_side"] if x]
+    res["overhead_per_run"] = statistics.median(x["overhead"] for x in sides) if sides else \
+        statistics.median(d1["tasks_s"] / lo["tasks_s"] - 1
+                          for lo, d1 in zip(rounds["loop"], rounds["dask1"]))
+    res["overhead_rounds"] = [x["overhead"] for x in sides]
+    res["inside_runs"] = statistics.median(x["inside_runs"] for x in sides) if sides else None
+    res["overhead_per_run_s"] = res["overhead_per_run"] * res["loop"]["tasks_s"] / n
+    # of which between runs (the 1-worker study alone: its task phase less its runs'
+    # own time), and the totals of the loop and the study one after the other, which
+    # the machine's drift between the two windows moves as much as the overhead
     res["between_runs_s"] = per_round(lambda lo, d1, d2: (d1["tasks_s"] - d1["runs_s"]) / n)
-    res["inside_runs"] = statistics.median(p["inside_runs"] for p in rounds["paired"])
-    run_s = res["loop"]["tasks_s"] / n
-    res["overhead_per_run"] = res["inside_runs"] + res["between_runs_s"] / run_s
-    res["overhead_per_run_s"] = res["overhead_per_run"] * run_s
-    # bounds and cross-checks: each run waited for through the scheduler (the round trip
-    # in full, which a study overlaps with the runs), and the totals of the loop and the
-    # 1-worker study one after the other (within the machine's drift between them)
-    res["round_trip"] = statistics.median(p["round_trip"] for p in rounds["paired"])
     res["overhead_totals"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / lo["tasks_s"] - 1)
     loop, d1, d2 = res["loop"]["tasks_s"], res["dask1"]["tasks_s"], res["dask2"]["tasks_s"]
     res["runs_per_core_hour"] = {"loop": n / loop * 3600, "dask1": n / d1 * 3600,
@@ -163,11 +182,12 @@ def report(res: dict) -> str:
             f"  speed-up 2 / 1 workers {r['speedup_2_over_1']:.2f} x (target >= 1.8: "
             f"{'met' if r['targets']['speedup >= 1.8'] else 'NOT met'})\n"
             f"  Dask's overhead per run {100 * r['overhead_per_run']:+.1f} % "
-            f"({r['overhead_per_run_s'] * 1000:+.1f} ms; target <= 5 %: "
-            f"{'met' if r['targets']['overhead <= 5%'] else 'NOT met'}) = inside the runs "
-            f"{100 * r['inside_runs']:+.1f} % (pairs) + {r['between_runs_s'] * 1000:.1f} ms "
-            f"between runs; each run awaited through the scheduler "
-            f"{100 * r['round_trip']:+.1f} %; from the totals one after the other "
+            f"({r['overhead_per_run_s'] * 1000:+.1f} ms; rounds "
+            f"{', '.join(f'{100 * x:+.1f}' for x in r['overhead_rounds'])} %; target <= 5 %: "
+            f"{'met' if r['targets']['overhead <= 5%'] else 'NOT met'}), the study beside the "
+            f"loop; of which inside the runs "
+            f"{100 * (r['inside_runs'] or 0):+.1f} %, {r['between_runs_s'] * 1000:.1f} ms "
+            f"between runs; from the totals one after the other "
             f"{100 * r['overhead_totals']:+.1f} %\n"
             f"  runs per core-hour: loop {rph['loop']:.0f}, 1 worker {rph['dask1']:.0f}, "
             f"2 workers {rph['dask2']:.0f}; load average {r['load_before']:.2f} -> "
@@ -181,7 +201,12 @@ def main(argv=None) -> int:
     ap.add_argument("--backends", default="inprocess,fmu")
     ap.add_argument("--repeat", type=int, default=3, help="rounds; medians reported")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--loop-child", metavar="BACKEND", help=argparse.SUPPRESS)
+    ap.add_argument("--core", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.loop_child:
+        _loop_child(args.loop_child, args.runs, args.stop, args.core)
+        return 0
     out = []
     for backend in args.backends.split(","):
         res = bench(backend.strip(), args.runs, args.stop, args.repeat)
