@@ -107,10 +107,14 @@ def test_the_outputs_are_the_channels_and_lost():
 
 
 def test_a_delay_of_one_step_and_of_a_million_is_taken_and_one_more_is_not():
+    # the class as imported and as a fresh import makes it (the parameter checks are
+    # built when the class body runs: a fresh import runs them again)
     from blocks import ParameterError
-    for delay in (1.0, 1e6):
-        Link(name="l", delay=delay).initialize(0.0)
-    for delay in (0.0, 1e6 + 1):
-        with pytest.raises(ParameterError) as e:
-            Link(name="l", delay=delay).initialize(0.0)
-        assert "must be a whole number from 1 to 1e+06" in str(e.value)
+    from test_pinned_declarations import fresh_class
+    for cls in (Link, fresh_class(Link)):
+        for delay in (1.0, 1e6):
+            cls(name="l", delay=delay).initialize(0.0)
+        for delay in (0.0, 1e6 + 1):
+            with pytest.raises(ParameterError) as e:
+                cls(name="l", delay=delay).initialize(0.0)
+            assert "must be a whole number from 1 to 1e+06" in str(e.value)
