@@ -70,7 +70,6 @@ def side_by_side(study, runs: int, stop: float, swap: bool) -> dict:
     process without Dask running ``plain_loop``. Both see the machine's drift of the
     same seconds. ``swap`` exchanges the cores."""
     import subprocess
-    from orchestrator.studies.engine import run_study
     cores = sorted(os.sched_getaffinity(0))
     if len(cores) < 2:
         return {}
@@ -84,19 +83,16 @@ def side_by_side(study, runs: int, stop: float, swap: bool) -> dict:
         os.sched_setaffinity(0, {dask_core})     # the cluster's processes inherit it
         child.stdin.write("go\n")
         child.stdin.flush()
-        with tempfile.TemporaryDirectory(prefix="fcosim_bench_study_") as tmp:
-            rows = []
-            o = run_study(study, Path(tmp) / "out", workers=1, quiet=True, plots=False,
-                          on_row=rows.append)
+        study_side = on_dask(study, 1)
         loop = json.loads(child.stdout.readline())
         child.wait(timeout=600)
     finally:
         os.sched_setaffinity(0, set(cores))
         if child.poll() is None:
             child.kill()
-    return {"dask_s": o.tasks_s, "loop_s": loop["tasks_s"], "dask_core": dask_core,
-            "overhead": o.tasks_s / loop["tasks_s"] - 1,
-            "inside_runs": sum(r["wall_s"] for r in rows) / loop["runs_s"] - 1}
+    return {"dask_s": study_side["tasks_s"], "loop_s": loop["tasks_s"], "dask_core": dask_core,
+            "overhead": study_side["tasks_s"] / loop["tasks_s"] - 1,
+            "inside_runs": study_side["runs_s"] / loop["runs_s"] - 1}
 
 
 def _loop_child(backend: str, runs: int, stop: float, core: int) -> None:
@@ -150,19 +146,20 @@ def bench(backend: str, runs: int, stop: float, repeat: int = 5) -> dict:
             rounds["loop"], rounds["dask1"], rounds["dask2"]))
     res["speedup_2_over_1"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / d2["tasks_s"])
     # Dask's overhead per run: the 1-worker study against the plain loop run beside it
-    # at the same time (``side_by_side``), the median of the rounds
+    # at the same time (``side_by_side``), the median of the rounds. Beside it the
+    # totals of the loop and the study one after the other, which the machine's drift
+    # between the two windows moves as much as the overhead (on one core, the only
+    # number there is)
+    res["overhead_totals"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / lo["tasks_s"] - 1)
     sides = [x for x in rounds["side_by_side"] if x]
-    res["overhead_per_run"] = statistics.median(x["overhead"] for x in sides) if sides else \
-        statistics.median(d1["tasks_s"] / lo["tasks_s"] - 1
-                          for lo, d1 in zip(rounds["loop"], rounds["dask1"]))
+    res["overhead_per_run"] = (statistics.median(x["overhead"] for x in sides) if sides
+                               else res["overhead_totals"])
     res["overhead_rounds"] = [x["overhead"] for x in sides]
     res["inside_runs"] = statistics.median(x["inside_runs"] for x in sides) if sides else None
     res["overhead_per_run_s"] = res["overhead_per_run"] * res["loop"]["tasks_s"] / n
     # of which between runs (the 1-worker study alone: its task phase less its runs'
-    # own time), and the totals of the loop and the study one after the other, which
-    # the machine's drift between the two windows moves as much as the overhead
+    # own time)
     res["between_runs_s"] = per_round(lambda lo, d1, d2: (d1["tasks_s"] - d1["runs_s"]) / n)
-    res["overhead_totals"] = per_round(lambda lo, d1, d2: d1["tasks_s"] / lo["tasks_s"] - 1)
     loop, d1, d2 = res["loop"]["tasks_s"], res["dask1"]["tasks_s"], res["dask2"]["tasks_s"]
     res["runs_per_core_hour"] = {"loop": n / loop * 3600, "dask1": n / d1 * 3600,
                                  "dask2": n / (2 * d2) * 3600}
