@@ -10,7 +10,7 @@ import pytest
 from orchestrator.errors import NetworkError
 from orchestrator.networks.formation import preset
 from orchestrator.networks.network import Experiment, Formation, Network, load_toml, save_toml
-from orchestrator.networks.ssp import load_ssp
+from orchestrator.networks.ssp import SSD_NAME, load_ssp
 
 from conftest import assert_same_network
 
@@ -715,11 +715,16 @@ BAD_SSDS = {
 
 @pytest.mark.parametrize("case", sorted(BAD_SSDS))
 def test_each_malformed_ssd_is_refused_with_its_whole_line(typed_ssp, tmp_path, case):
-    edit, message = BAD_SSDS[case]
-    bad = _ssd_edited(typed_ssp, tmp_path / f"{case}.ssp", edit)
+    assert_refused_whole(typed_ssp, tmp_path / f"{case}.ssp", *BAD_SSDS[case])
+
+
+def assert_refused_whole(good, bad, edit, message):
+    """``good`` with its SSD edited, written to ``bad``, is refused with exactly
+    ``message`` after the SSD's name."""
+    _ssd_edited(good, bad, edit)
     with pytest.raises(NetworkError) as e:
         load_ssp(bad)
-    assert str(e.value) == f"{bad}!SystemStructure.ssd{message}"
+    assert str(e.value) == f"{bad}!{SSD_NAME}{message}"
 
 
 # -- more of the reader on the hand-made SSP: every refusal with its whole line ----------
@@ -793,12 +798,8 @@ BAD_HAND["parameter-file-outside"] = (
 
 @pytest.mark.parametrize("case", sorted(BAD_HAND))
 def test_each_malformed_hand_made_ssd_is_refused_with_its_whole_line(tmp_path, case):
-    edit, message = BAD_HAND[case]
-    good = hand_made_ssp(tmp_path / "hand.ssp")
-    bad = _ssd_edited(good, tmp_path / f"{case}.ssp", edit)
-    with pytest.raises(NetworkError) as e:
-        load_ssp(bad)
-    assert str(e.value) == f"{bad}!SystemStructure.ssd{message}"
+    assert_refused_whole(hand_made_ssp(tmp_path / "hand.ssp"), tmp_path / f"{case}.ssp",
+                         *BAD_HAND[case])
 
 
 def _with_members(src, dst, edit=None, extra=()):
@@ -978,16 +979,13 @@ def test_the_archive_has_the_ssd_deflated_and_the_fmus_stored_in_order(tmp_path,
         infos = z.infolist()
         assert [i.compress_type for i in infos] == [zipfile.ZIP_DEFLATED] + \
             [zipfile.ZIP_STORED] * 4
-        assert z.read(SSD).startswith(b"<?xml version='1.0' encoding='UTF-8'?>\n"
+        assert z.read(SSD_NAME).startswith(b"<?xml version='1.0' encoding='UTF-8'?>\n"
                                       b"<ssd:SystemStructureDescription ")
         back = load_ssp(out)
     sources = {n: b.fmu.split("!", 1)[1] for n, b in back.blocks.items()}
     assert sources == {"A": "resources/typed.fmu", "B": "resources/typed_2.fmu",
                        "C": "resources/typed_3.fmu", "D": "resources/typed.fmu",
                        "E": "resources/zz.fmu"}
-
-
-SSD = "SystemStructure.ssd"
 
 
 def test_export_refuses_a_wrong_suffix_a_folder_and_an_existing_file(tmp_path, typed_lib):
@@ -1049,7 +1047,7 @@ def test_the_ssd_of_a_formation_with_dotted_names_reads_back_field_by_field(tmp_
     net.blocks["B"].parameters["flag"] = False            # a Boolean written false
     out = export_ssp(net, tmp_path / "f.ssp")
     with zipfile.ZipFile(out) as z:
-        root = ET.fromstring(z.read(SSD))
+        root = ET.fromstring(z.read(SSD_NAME))
     wires = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"),
               c.get("endConnector")) for c in root.iterfind(
         "ssd:System/ssd:Connections/ssd:Connection", NS)]
