@@ -12,7 +12,8 @@ from orchestrator.analysis.animate import (MAX_FRAMES, animate_runs, ffmpeg_avai
                                            frame_times)
 from orchestrator.errors import OrchestratorError
 
-from test_plots import run_cli, run_dir, third_party  # noqa: F401 - shared fixtures
+from conftest import run_cli
+from test_plots import run_dir, third_party  # noqa: F401 - shared fixtures
 
 
 def frames(path):

@@ -12,13 +12,7 @@ import pytest
 
 from orchestrator.cli import build_parser, main
 from orchestrator.progress import Progress
-
-
-def cli(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    assert "Traceback" not in err
-    return code, out, err
+from conftest import run_cli as cli
 
 
 def test_runs_typed_in_order_each_get_their_own_folder(capsys, tmp_path, monkeypatch,

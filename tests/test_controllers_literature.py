@@ -7,43 +7,14 @@ import math
 import numpy as np
 import pytest
 
-from controllers import (Afsbsmc, DesaiFl, EightTrajectory, FOLLOWER_GAINS, LEADER_GAINS,
+from controllers import (DesaiFl, EightTrajectory, FOLLOWER_GAINS,
                          SbsmcSat, SuperTwisting)
 from controllers.smc import super_twisting_gains
 from orchestrator.analysis.metrics import chattering, rms
+from conftest import closed_loop
 from plant import WmrPlant
 
-LEADER = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
 FOLLOWER = {k: v for k, v in FOLLOWER_GAINS.items() if not k.startswith("g")}
-
-
-def closed_loop(cls, T, h=0.005, rho=0.0, **params):
-    """Reference -> leader (AFSBSMC) -> one follower ``cls`` at (1 m, 3 pi/4), the
-    discrete-time semantics of docs/math.md section 6 (zero delay, exact plant steps), ``rho`` [m/s] on both robots. Returns
-    the follower's outputs as columns, with ``"t"``."""
-    ref = EightTrajectory()
-    lead = WmrPlant(x0=0.0, y0=-0.2, theta0=0.3)
-    lc = Afsbsmc(L_d=0.0, d_l=0.0, **LEADER)
-    fol = WmrPlant(x0=-1.2, y0=0.6, theta0=0.0)
-    fc = cls(L_d=1.0, Psi_d=0.75 * math.pi, **params)
-    blocks = (ref, lead, lc, fol, fc)
-    for b in blocks:
-        b.initialize(0.0)
-    rows = []
-    for k in range(int(round(T / h)) + 1):
-        t = k * h
-        ql = lead.outputs()
-        lc.set_inputs(ref.outputs() + ql)
-        ol = lc.outputs()
-        fc.set_inputs(ql + ol[:2] + fol.outputs())
-        o = fc.outputs()
-        rows.append((t,) + tuple(o))
-        lead.set_inputs((ol[0], ol[1], rho, 0.0, 0.0, 0.0))
-        fol.set_inputs((o[0], o[1], rho, 0.0, 0.0, 0.0))
-        for b in blocks:
-            b.step(t, h)
-    a = np.array(rows)
-    return {n: a[:, k] for k, n in enumerate(["t"] + [o.name for o in cls.OUTPUTS])}
 
 
 # -- Desai, Ostrowski and Kumar ---------------------------------------------------------

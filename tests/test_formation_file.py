@@ -11,18 +11,7 @@ from orchestrator.networks.formation_file import (PRESET_FILES, formation_from_d
                                                   load_formation, load_preset)
 from orchestrator.networks.network import load_toml
 from orchestrator.running.master import simulate
-
-
-
-def run_cli(capsys, *argv):
-    """``(exit code, stdout, stderr)`` of ``formation-cosim *argv``, with no traceback.
-    (conftest's helper also compares the machine's temporary FMU folders, which other
-    runs on the same machine create and remove meanwhile.)"""
-    from orchestrator.cli import main
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    assert "Traceback" not in err
-    return code, out, err
+from conftest import run_cli
 
 
 PAPER = ("kinematic", "disturbed", "disturbed-as-printed")

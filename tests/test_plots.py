@@ -11,18 +11,7 @@ from PIL import Image
 
 from orchestrator.analysis import plots
 from orchestrator.errors import OrchestratorError
-
-
-
-def run_cli(capsys, *argv):
-    """``(exit code, stdout, stderr)`` of ``formation-cosim *argv``, no traceback.
-    (Plotting makes no temporary FMU folder, so unlike conftest's helper this one does
-    not compare /tmp, which other runs on the machine change meanwhile.)"""
-    from orchestrator.cli import main
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    assert "Traceback" not in err
-    return code, out, err
+from conftest import run_cli
 
 
 @pytest.fixture(scope="module")

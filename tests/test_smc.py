@@ -5,36 +5,20 @@ import numpy as np
 import pytest
 
 from blocks import ParameterError
-from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS, Sbsmc
+from controllers import Afsbsmc, Sbsmc
 from controllers.smc import sliding_terms
-from plant import WmrPlant
+from conftest import closed_loop as loop_by_hand
 
 H = 0.005
-LEADER = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
 
 
 def closed_loop(follower_cls, T, **follower_params):
-    """Reference -> leader (AFSBSMC) -> one follower, kinematic, docs/math.md section 6 semantics.
+    """Reference -> leader (AFSBSMC) -> one follower (conftest's loop by hand).
 
     Returns per sample: V = |sigma|^2/2, sigma*, the follower's switching term and
     ||B_s||_F^2, plus the guard count.
     """
-    ref = EightTrajectory()
-    lead = WmrPlant(x0=0.0, y0=-0.2, theta0=0.3)
-    lc = Afsbsmc(L_d=0.0, d_l=0.0, **LEADER)
-    fol = WmrPlant(x0=-1.2, y0=0.6, theta0=0.0)
-    fc = follower_cls(L_d=1.0, Psi_d=0.75 * math.pi, **follower_params)
-    blocks = (ref, lead, lc, fol, fc)
-    for b in blocks:
-        b.initialize(0.0)
-    rows = []
-    for k in range(int(round(T / H)) + 1):
-        t = k * H
-        ql = lead.outputs()
-        lc.set_inputs(ref.outputs() + ql)
-        ol = lc.outputs()
-        fc.set_inputs(ql + ol[:2] + fol.outputs())
-        o = fc.outputs()
+    def each(fc, o):
         s1, s2 = o[11], o[12]
         if isinstance(fc, Afsbsmc):
             w = (fc.fuzzy_v.evaluate(s1)[0], fc.fuzzy_omega.evaluate(s2)[0])
@@ -42,12 +26,8 @@ def closed_loop(follower_cls, T, **follower_params):
             w = (fc.g1 * np.sign(s1), fc.g2 * np.sign(s2))
         b = fc.Lambda2 * (o[6] + fc.d) + fc.Lambda3
         normB2 = fc.Lambda1 ** 2 * (1 + o[7] ** 2) + b * b
-        rows.append((0.5 * (o[9] ** 2 + o[10] ** 2), s1, s2, w[0], w[1], normB2, o[13]))
-        lead.set_inputs((ol[0], ol[1], 0.0, 0.0, 0.0, 0.0))
-        fol.set_inputs((o[0], o[1], 0.0, 0.0, 0.0, 0.0))
-        for blk in blocks:
-            blk.step(t, H)
-    return np.array(rows)
+        return (0.5 * (o[9] ** 2 + o[10] ** 2), s1, s2, w[0], w[1], normB2, o[13])
+    return loop_by_hand(follower_cls, T, H, each=each, **follower_params)
 
 
 def test_law_makes_sigma_dot_equal_minus_B_times_switching():
