@@ -136,6 +136,10 @@ class Block:
     DESCRIPTION: ClassVar[str] = ""
     #: Optional: units beyond ``UNITS`` used by the declarations, same form.
     UNIT_DEFINITIONS: ClassVar[Dict[str, Dict[str, str]]] = {}
+    #: Optional: the experiment the block is meant to be run for, which its FMU declares
+    #: as its ``DefaultExperiment``: any of ``start``, ``stop``, ``step`` [s] and
+    #: ``tolerance``. None: the FMU declares no default experiment.
+    DEFAULT_EXPERIMENT: ClassVar[Optional[Dict[str, float]]] = None
 
     def __init__(self, name: Optional[str] = None, **parameters: float) -> None:
         self.name = name or type(self).__name__

@@ -28,6 +28,7 @@ import math
 
 from blocks import Block, Output, Param, positive
 
+from . import paper
 from .geometry import feedforward, reference_point, tracking_error
 from .interface import (ALL_INPUTS, CONTROLLER_INPUTS, FORMATION_OUTPUTS,
                         GEOMETRY_PARAMETERS, POSE_INPUTS, formation_errors)
@@ -40,6 +41,7 @@ class DesaiFl(Block):
 
     DESCRIPTION = ("Desai-Ostrowski-Kumar separation-bearing controller by input-output "
                    "feedback linearization: first-order decay of e_L and e_Psi")
+    DEFAULT_EXPERIMENT = paper.EXPERIMENT
     PARAMETERS = GEOMETRY_PARAMETERS + (
         Param("d", 0.25, "m", "own look-ahead distance (> 0: the linearization needs it)", positive),
         Param("a_L", 1.0, "1/s", "decay rate of e_L (and of the leader's position error)", positive),

@@ -18,6 +18,8 @@ from typing import Dict, List, Sequence, Tuple
 
 from blocks import Block, Output, Param, ParameterError, any_finite
 
+from . import paper
+
 __all__ = ["StepDisturbance", "PRESETS", "SLOTS", "schedule_parameters", "rho_at",
            "STEP_TOLERANCE"]
 
@@ -71,6 +73,7 @@ class StepDisturbance(Block):
     """Source block: ``rho(t_k)``, a sum of Heaviside steps."""
 
     DESCRIPTION = "Matched velocity disturbance rho(t): a schedule of Heaviside steps (eq. 45)"
+    DEFAULT_EXPERIMENT = paper.EXPERIMENT
     PARAMETERS = (Param("rho0", 0.0, "m/s", "value before any step", any_finite),) + _slot_params()
     OUTPUTS = (Output("rho", "m/s", "matched disturbance (add to the robots' rho input)"),)
 

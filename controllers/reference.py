@@ -12,6 +12,8 @@ from typing import Tuple
 
 from blocks import Block, Output, Param, any_finite, positive
 
+from . import paper
+
 __all__ = ["EightTrajectory", "eight"]
 
 
@@ -33,6 +35,7 @@ class EightTrajectory(Block):
     """Source block: the reference robot's pose and velocities at ``t_k``."""
 
     DESCRIPTION = "Eight-shaped reference trajectory with analytic heading, speed and turn rate"
+    DEFAULT_EXPERIMENT = paper.EXPERIMENT
     PARAMETERS = (
         Param("amplitude", 2.0, "m", "half-width A of the eight along x", positive),
         Param("period", 80.0, "s", "time T of one lap", positive),

@@ -26,6 +26,7 @@ from typing import Tuple
 
 from blocks import Block, Output, Param, nonnegative, positive
 
+from . import paper
 from .fuzzy import TABLE1_OMEGA, TABLE1_V, FuzzySystem
 from .geometry import feedforward, reference_point, tracking_error
 from .interface import (ALL_INPUTS, CONTROLLER_INPUTS, FORMATION_OUTPUTS,
@@ -79,6 +80,7 @@ class SlidingModeController(Block):
     """Shared interface and geometry of SBSMC and AFSBSMC; subclasses give the
     switching term ``S(sigma*)`` and its adaptation."""
 
+    DEFAULT_EXPERIMENT = paper.EXPERIMENT
     COMMON_PARAMETERS = GEOMETRY_PARAMETERS + (
         Param("d", 0.25, "m", "own look-ahead distance", nonnegative),
         Param("Lambda1", 5.0, "1", "sliding surface gain on e1", positive),

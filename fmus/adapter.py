@@ -1,32 +1,66 @@
-"""The half of a slave that does not depend on the FMI version: one block, its variables
-by value reference, and the life cycle every FMI version shares.
+"""The one slave of a block, whatever the FMI version; ``fmus.base`` (FMI 2.0 on
+pythonfmu) and ``fmus.base3`` (FMI 3.0 on pythonfmu3) add only what their library needs
+in its own words.
 
-``BlockAdapter`` numbers the block's variables outputs first, then inputs, then
-parameters (value references ``0 .. n-1``), reads and writes them in batches, and keeps
-the rule that parameters may be set until initialization mode is left (FMI 2.0 and 3.0
-both allow it for ``fixed``/``exact`` parameters): they are checked when initialization
-mode is entered, and again when it is left if one changed. The FMI 2.0 slave
-(``fmus.base``) and the FMI 3.0 slave (``fmus.base3``) only register these variables
-with their version's classes and forward their calls here.
+Two layers, neither of which imports pythonfmu or pythonfmu3 (an FMU bundles this
+module with the one library of its version):
+
+- ``BlockAdapter``: one block behind value references. It numbers the block's
+  variables outputs first, then inputs, then parameters (``0 .. n-1``), reads and
+  writes them in batches, and keeps the rule that parameters may be set until
+  initialization mode is left (FMI 2.0 and 3.0 both allow it for ``fixed``/``exact``
+  parameters): they are checked when initialization mode is entered, and again when it
+  is left if one changed. It also holds what a model description says of the block:
+  its model attributes, its variables, its units, its ``DefaultExperiment`` (the
+  block's own ``DEFAULT_EXPERIMENT``, none when it declares none) and which inputs
+  each output depends on. Its error messages name the instance and the FMI call.
+- ``AdapterSlave``: the calls both libraries make by the same names
+  (``enter_initialization_mode``, ``exit_initialization_mode``, ``do_step``), written
+  once over the adapter. A version's slave is ``class BlockSlave(AdapterSlave,
+  Fmi2Slave)`` with its library's variable class, status and ``DefaultExperiment``.
 """
 from __future__ import annotations
 
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple
+import math
+from typing import (Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple)
 
 from blocks import UNITS, Block, BlockError
 
-__all__ = ["BlockAdapter", "OUTPUT", "INPUT", "PARAMETER", "UNITS"]
+from . import __version__
+
+__all__ = ["BlockAdapter", "AdapterSlave", "OUTPUT", "INPUT", "PARAMETER", "UNITS",
+           "EXPERIMENT_KEYS", "keep_module_alive"]
 
 OUTPUT, INPUT, PARAMETER = 0, 1, 2
 
+#: a block's ``DEFAULT_EXPERIMENT`` keys -> the keyword of pythonfmu's (and
+#: pythonfmu3's) ``DefaultExperiment``
+EXPERIMENT_KEYS = {"start": "start_time", "stop": "stop_time", "step": "step_size",
+                   "tolerance": "tolerance"}
+
+# pythonfmu 0.7.0's native loader runs the slave module's code once more at every
+# fmi2Instantiate and then drops one reference to the module's globals that it never
+# took (PyModule_GetDict returns a borrowed one); pythonfmu3's loader does the same.
+# With a slave module as small as ours, the second instance of an FMU in one process
+# then finds the module freed and crashes. Each slave module calls
+# keep_module_alive(globals()) at import and at each of those re-runs, which balances
+# that reference exactly.
+_KEPT: list = []
+
+
+def keep_module_alive(module_globals: dict) -> None:
+    _KEPT.append(module_globals)
 
 
 class BlockAdapter:
-    """One block behind value references; see the module's docstring."""
+    """One block behind value references, for the FMI version ``fmi`` (``"2"`` or
+    ``"3"``, which only names the calls in messages); see the module's docstring."""
 
-    def __init__(self, block_class: type, instance_name: str) -> None:
+    def __init__(self, block_class: type, instance_name: str, fmi: str) -> None:
         self.block_class = block_class
         self.instance_name = instance_name
+        self.enter_call = f"fmi{fmi}EnterInitializationMode"
+        self.exit_call = f"fmi{fmi}ExitInitializationMode"
         self.block: Block = block_class(name=instance_name)
         self.start_time = 0.0
         self.time = 0.0           # the current communication point [s]
@@ -51,15 +85,79 @@ class BlockAdapter:
         for vr, ((kind, _), decl) in enumerate(zip(self.kinds, self.declarations)):
             yield vr, kind, decl
 
-    def units(self) -> List[str]:
-        return sorted({d.unit for d in self.declarations})
-
     def scalar(self, vr: int):
-        """The value of one variable (for pythonfmu's per-variable getters)."""
+        """The value of one variable (for the libraries' per-variable getters)."""
         kind, key = self.kinds[vr]
         if kind == OUTPUT:
             return self.block.outputs()[key]
         return getattr(self.block, key)
+
+    # -- the model description -------------------------------------------------------
+    def describe(self, slave, experiment_class: type) -> None:
+        """Set the model attributes both libraries read from the slave (description,
+        author, version, license, default experiment); ``experiment_class`` is the
+        library's ``DefaultExperiment``."""
+        slave.description = self.block_class.DESCRIPTION
+        slave.author = "formation-cosim developers"
+        slave.version = __version__
+        slave.license = "MIT"
+        experiment = self.default_experiment()
+        slave.default_experiment = (None if experiment is None else experiment_class(
+            **{EXPERIMENT_KEYS[k]: v for k, v in experiment.items()}))
+
+    def default_experiment(self) -> Optional[Dict[str, float]]:
+        """The block's ``DEFAULT_EXPERIMENT`` checked (known keys, finite numbers), or
+        None when it declares none."""
+        declared = getattr(self.block_class, "DEFAULT_EXPERIMENT", None)
+        if declared is None:
+            return None
+        where = f"{self.block_class.__name__}.DEFAULT_EXPERIMENT"
+        if not isinstance(declared, Mapping):
+            raise BlockError(f"{where} must be None or a dict of {', '.join(EXPERIMENT_KEYS)} "
+                             f"[s], got {type(declared).__name__}")
+        out = {}
+        for key, value in declared.items():
+            if key not in EXPERIMENT_KEYS:
+                raise BlockError(f"{where}: unknown key {key!r}; the keys are "
+                                 f"{', '.join(EXPERIMENT_KEYS)}")
+            if (isinstance(value, bool) or not isinstance(value, (int, float))
+                    or not math.isfinite(value)):
+                raise BlockError(f"{where}: {key} = {value!r} must be a finite number")
+            out[key] = float(value)
+        return out
+
+    def register(self, slave, variable: Callable[..., object]) -> None:
+        """Register every variable with ``slave``, each made by
+        ``variable(kind, decl, name, description=..., getter=..., setter=...)`` (the
+        library's class with its causality and variability for ``kind``); the
+        library's value references must be the adapter's."""
+        for vr, kind, decl in self.variables():
+            var = variable(kind, decl, decl.name,
+                           description=f"{decl.description} [{decl.unit}]",
+                           getter=(lambda vr=vr: self.scalar(vr)),
+                           setter=(None if kind == OUTPUT else
+                                   (lambda value, vr=vr: self.set([vr], [value]))))
+            slave.register_variable(var)
+            if var.value_reference != vr:
+                raise RuntimeError(f"{self.block_class.__name__}: value reference "
+                                   f"{var.value_reference} != {vr}")
+
+    def units(self, extra: Sequence[str] = ()) -> List[Tuple[str, Dict[str, str]]]:
+        """``(unit, SI base-unit exponents)`` of every unit the variables use (and
+        ``extra``), sorted: ``blocks.UNITS`` or the block's ``UNIT_DEFINITIONS``."""
+        known = {**UNITS, **self.block_class.UNIT_DEFINITIONS}
+        return [(u, known[u]) for u in sorted({*(d.unit for d in self.declarations), *extra})]
+
+    def output_dependencies(self) -> List[Tuple[int, List[int], List[int]]]:
+        """``(output vr, input vrs it depends on, parameter vrs)`` per output: the
+        inputs from its ``depends``, the parameters for the initial unknowns."""
+        vr_of = {(kind, decl.name): vr for vr, kind, decl in self.variables()}
+        params = [vr for vr, kind, _ in self.variables() if kind == PARAMETER]
+        out = []
+        for vr, kind, decl in self.variables():
+            if kind == OUTPUT:
+                out.append((vr, sorted(vr_of[(INPUT, d)] for d in decl.depends), params))
+        return out
 
     # -- life cycle ------------------------------------------------------------------
     def setup(self, start_time: float) -> None:
@@ -100,7 +198,7 @@ class BlockAdapter:
         if plan is not None:
             if not block.initialized:
                 raise BlockError(f"{self.instance_name}: outputs are defined only after "
-                                 "initialization mode is entered")
+                                 f"{self.enter_call}")
             out = block.outputs()
             return [out[k] for k in plan]
         return [self.scalar(vr) for vr in vrs]
@@ -115,7 +213,7 @@ class BlockAdapter:
             elif kind == PARAMETER:
                 if self.fixed:
                     raise BlockError(f"{self.instance_name}: parameter {name} is fixed; set "
-                                     "it before initialization mode is left")
+                                     f"it before {self.exit_call}")
                 block.set_parameter(name, value)
                 self.stale = block.initialized
             else:
@@ -124,14 +222,43 @@ class BlockAdapter:
                                  "cannot be set")
         block.invalidate()
 
-    # -- ModelStructure ----------------------------------------------------------------
-    def output_dependencies(self) -> List[Tuple[int, List[int], List[int]]]:
-        """``(output vr, input vrs it depends on, parameter vrs)`` per output: the
-        inputs from its ``depends``, the parameters for the initial unknowns."""
-        vr_of = {(kind, decl.name): vr for vr, kind, decl in self.variables()}
-        params = [vr for vr, kind, _ in self.variables() if kind == PARAMETER]
-        out = []
-        for vr, kind, decl in self.variables():
-            if kind == OUTPUT:
-                out.append((vr, sorted(vr_of[(INPUT, d)] for d in decl.depends), params))
-        return out
+
+class AdapterSlave:
+    """What the slaves of both FMI versions do alike; the first base of
+    ``fmus.base.BlockSlave`` and ``fmus.base3.BlockSlave3``, before the library's
+    slave class. A version's slave sets ``FMI``, ``ERROR`` (its library's error
+    status), ``EXPERIMENT`` (its ``DefaultExperiment``) and ``variable``; a generated
+    subclass sets ``block_class``."""
+
+    block_class: type = Block
+    FMI: str = ""
+    ERROR: object = None
+    EXPERIMENT: type = type(None)
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self.adapter = BlockAdapter(self.block_class, self.instance_name, self.FMI)
+        self.block = self.adapter.block
+        self.adapter.describe(self, self.EXPERIMENT)
+        self.adapter.register(self, self.variable)
+
+    def variable(self, kind: int, decl, name: str, **common):
+        """The library's variable for one declaration (see ``BlockAdapter.register``)."""
+        raise NotImplementedError
+
+    # -- FMI life cycle: the same names in pythonfmu and pythonfmu3 --------------------
+    def enter_initialization_mode(self) -> None:
+        self.adapter.enter_initialization()
+
+    def exit_initialization_mode(self) -> None:
+        self.adapter.exit_initialization()
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        # An exception escaping into the library is reported as fatal and leaves the
+        # instance unusable; a failing step is reported as a discard instead, with the
+        # reason in the log, so the host can still terminate and free it.
+        problem = self.adapter.step(current_time, step_size)
+        if problem is not None:
+            self.log(problem, self.ERROR)
+            return False
+        return True

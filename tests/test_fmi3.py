@@ -19,7 +19,7 @@ from orchestrator.networks.formation import preset
 from orchestrator.networks.network import Network, save_toml
 from orchestrator.running.master import simulate
 
-from test_fmus import BLOCKS, PARAMS
+from test_fmus import BLOCKS, PARAMS, declared_experiment
 
 # inputs held constant for fmpy's simulate_fmu (start values), away from singular points
 CONSTANT_INPUTS = {
@@ -44,9 +44,8 @@ def test_fmi3_fmu_passes_fmpy_validation(fmu3_paths, name):
     assert validate_fmu(str(fmu3_paths[name])) == []
     md = read_model_description(str(fmu3_paths[name]))
     assert md.fmiVersion == "3.0" and md.coSimulation is not None
-    de = md.defaultExperiment
-    assert (float(de.startTime), float(de.stopTime), float(de.stepSize)) == (0.0, 160.0, 0.005)
     block = BLOCKS[name]
+    assert declared_experiment(md) == block.DEFAULT_EXPERIMENT
     # the same true ModelStructure as the FMI 2.0 FMU
     deps = {u.variable.name: sorted(v.name for v in u.dependencies) for u in md.outputs}
     assert deps == {o.name: sorted(o.depends) for o in block.OUTPUTS}

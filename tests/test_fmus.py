@@ -1,6 +1,8 @@
 """Built FMUs: fmpy's validation, loading through FMU2Slave, and equality with the
-plain Python blocks they wrap."""
+plain Python blocks they wrap; the FMI 2.0 and 3.0 slaves over one adapter; each
+FMU's default experiment, the block's own."""
 import math
+import os
 import random
 import zipfile
 from ctypes import byref
@@ -14,7 +16,9 @@ from fmpy.validation import validate_fmu
 from fmpy import calloc, free
 
 import controllers
-from blocks import registry
+from blocks import Block, BlockError, Output, registry
+from conftest import run_cli
+from controllers import paper
 from controllers.avoidance import obstacle_parameters
 
 BLOCKS = {n: registry.get(n) for n in registry.builtin_names()}
@@ -174,3 +178,171 @@ def test_several_instances_of_one_fmu_in_one_process(fmu_paths):
     for inst in instances:
         inst.fmu.terminate()
         inst.fmu.fmi2FreeInstance(inst.fmu.component)
+
+
+# -- one adapter under both FMI versions ------------------------------------------------
+
+
+def _slaves(cls, name="inst"):
+    """The FMI 2.0 and the FMI 3.0 slave of the block class ``cls``, in this process."""
+    from fmus.base import BlockSlave
+    from fmus.base3 import BlockSlave3
+    return (type(f"{cls.__name__}2", (BlockSlave,), {"block_class": cls})(instance_name=name),
+            type(f"{cls.__name__}3", (BlockSlave3,), {"block_class": cls})(instance_name=name))
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_the_fmi2_and_fmi3_slaves_of_a_block_give_the_same_values_through_one_adapter(name):
+    from fmus.adapter import BlockAdapter
+    cls = BLOCKS[name]
+    two, three = _slaves(cls)
+    assert type(two.adapter) is type(three.adapter) is BlockAdapter
+    vr = {d.name: k for k, _, d in two.adapter.variables()}
+    assert vr == {d.name: k for k, _, d in three.adapter.variables()}
+    in_vr = [vr[i.name] for i in cls.INPUTS]
+    out_vr = [vr[o.name] for o in cls.OUTPUTS]
+    par_vr = [vr[p] for p in PARAMS[name]]
+    two.setup_experiment(0.0)
+    three.setup_experiment(0.0)
+    two.set_real(par_vr, list(PARAMS[name].values()))
+    three.set_float64(par_vr, list(PARAMS[name].values()))
+    for slave in (two, three):
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+    rng = random.Random(11)
+    h = 0.005
+    for k in range(200):
+        u = random_inputs(cls, rng)
+        two.set_real(in_vr, u)
+        three.set_float64(in_vr, u)
+        assert two.get_real(out_vr) == three.get_float64(out_vr)
+        assert two.get_real(in_vr + par_vr) == three.get_float64(in_vr + par_vr)
+        assert two.do_step(k * h, h) and three.do_step(k * h, h)
+    # the same refusal, each naming its own version's call
+    messages = []
+    for slave, put in ((two, two.set_real), (three, three.set_float64)):
+        with pytest.raises(BlockError) as err:
+            put([par_vr[0]], [1.0])
+        messages.append(str(err.value))
+    assert messages[0].replace("fmi2", "fmi3") == messages[1]
+    assert messages[0] == (f"inst: parameter {list(PARAMS[name])[0]} is fixed; set it before "
+                           "fmi2ExitInitializationMode")
+
+
+class Breaks(Block):
+    """Fails its step from t = 0.01 s on."""
+
+    OUTPUTS = (Output("y", "1", "zero"),)
+
+    def _reset(self, start_time):
+        pass
+
+    def _evaluate(self):
+        return (0.0,)
+
+    def _advance(self, t, h):
+        if t >= 0.01:
+            raise RuntimeError("broken")
+
+
+def test_a_failing_step_is_the_same_discard_with_its_reason_in_both_versions():
+    two, three = _slaves(Breaks, name="b")
+    for slave in (two, three):
+        slave.setup_experiment(0.0)
+        slave.enter_initialization_mode()
+        slave.exit_initialization_mode()
+        assert slave.do_step(0.0, 0.01) is True
+        assert slave.do_step(0.01, 0.01) is False     # discard, not an exception
+    assert [(m.status.name, m.msg) for m in two.log_queue] == \
+        [(m.status.name, m.msg) for m in three.log_queue] == \
+        [("error", "b: step from t = 0.01 s failed: RuntimeError('broken')")]
+
+
+# -- the default experiment is the block's own -----------------------------------------
+
+
+def declared_experiment(md):
+    """The FMU's ``DefaultExperiment`` as a block declares one: None, or the numbers
+    it gives by ``start``, ``stop``, ``step``, ``tolerance``."""
+    de = md.defaultExperiment
+    if de is None:
+        return None
+    given = {"start": de.startTime, "stop": de.stopTime, "step": de.stepSize,
+             "tolerance": de.tolerance}
+    return {k: float(v) for k, v in given.items() if v is not None}
+
+
+@pytest.mark.parametrize("name", sorted(BLOCKS))
+def test_a_builtin_blocks_fmu_declares_the_default_experiment_of_its_block(fmu_paths, name):
+    md = read_model_description(str(fmu_paths[name]))
+    assert declared_experiment(md) == BLOCKS[name].DEFAULT_EXPERIMENT
+
+
+def test_the_papers_blocks_declare_the_papers_experiment_and_the_plants_none(fmu_paths):
+    papers = {"start": paper.START, "stop": paper.STOP, "step": paper.STEP}
+    for name in ("EightTrajectory", "StepDisturbance", "Sbsmc", "Afsbsmc", "DesaiFl",
+                 "SbsmcSat", "SuperTwisting"):
+        assert declared_experiment(read_model_description(str(fmu_paths[name]))) == papers
+    for name in ("WmrPlant", "WmrDynamicPlant"):
+        assert read_model_description(str(fmu_paths[name])).defaultExperiment is None
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_a_user_blocks_fmu_declares_no_papers_experiment(tmp_path, capsys, fmi):
+    src = tmp_path / "mine.py"
+    code, _, err = run_cli(capsys, "new", "controller", "MyCtrl", "--out", src)
+    assert code == 0, err
+    code, out, err = run_cli(capsys, "build", "--fmi", fmi, f"{src}:MyCtrl",
+                             "--out", tmp_path / "out")
+    assert code == 0, err
+    md = read_model_description(out.strip())
+    assert md.fmiVersion.startswith(fmi) and md.defaultExperiment is None
+
+
+GAIN = '''from blocks import Block, Input, Output, Param
+
+
+class Gain(Block):
+    DESCRIPTION = "y = k u"
+    DEFAULT_EXPERIMENT = {EXPERIMENT}
+    PARAMETERS = (Param("k", 2.0, "1", "gain"),)
+    INPUTS = (Input("u", 0.0, "1", "signal"),)
+    OUTPUTS = (Output("y", "1", "k u", ("u",)),)
+
+    def _reset(self, start_time):
+        pass
+
+    def _evaluate(self):
+        return (self.k * self.u,)
+
+    def _advance(self, t, h):
+        pass
+'''
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_a_user_blocks_fmu_declares_only_what_its_block_says(tmp_path, fmi):
+    from fmus.build import build_block
+    src = tmp_path / "gain.py"
+    src.write_text(GAIN.replace("{EXPERIMENT}", '{"stop": 30.0, "step": 0.01}'))
+    fmu = build_block(f"{src}:Gain", tmp_path / "out", fmi=fmi)
+    md = read_model_description(str(fmu))
+    assert declared_experiment(md) == {"stop": 30.0, "step": 0.01}
+    assert validate_fmu(str(fmu)) == []
+
+
+@pytest.mark.parametrize("experiment,message", [
+    ('{"end": 30.0}', "Gain.DEFAULT_EXPERIMENT: unknown key 'end'; the keys are start, "
+                      "stop, step, tolerance"),
+    ('{"stop": "later"}', "Gain.DEFAULT_EXPERIMENT: stop = 'later' must be a finite number"),
+    ('(0.0, 30.0)', "Gain.DEFAULT_EXPERIMENT must be None or a dict of start, stop, step, "
+                    "tolerance [s], got tuple"),
+])
+def test_a_malformed_default_experiment_is_refused_at_build_in_one_line(tmp_path, capsys,
+                                                                         experiment, message):
+    src = tmp_path / "gain.py"
+    src.write_text(GAIN.replace("{EXPERIMENT}", experiment))
+    code, _, err = run_cli(capsys, "build", f"{src}:Gain", "--out", tmp_path / "out")
+    assert code == 2
+    assert err.strip().splitlines() == [f"formation-cosim: error: {message}"]
+
