@@ -19,8 +19,9 @@ default (``fmus/build/fmi3``), as both versions of a block are named ``NAME.fmu`
 
 Builds are safe under concurrency: one build of an FMU at a time holds the file lock
 ``.NAME.fmu.lock`` in ``out_dir``; a second process (a concurrent first run) waits for
-it, then finds the FMU up to date and uses it. The FMU is written under a unique name
-and renamed into place, so a reader never sees a half-written archive.
+it, then finds the FMU up to date and uses it. The FMU and its digest are written
+whole (``orchestrator.files.atomic``: a unique temporary name beside them, renamed into
+place), so a reader never sees a half-written archive.
 """
 from __future__ import annotations
 
@@ -38,6 +39,7 @@ import pythonfmu
 from pythonfmu.builder import FmuBuilder
 
 from blocks import BlockError, registry
+from orchestrator.files.atomic import atomic_path, write_text
 
 __all__ = ["PROJECT_ROOT", "DEFAULT_OUT", "FMI_VERSIONS", "build_fmus", "build_block",
            "build_script", "bundled_sources", "slave_source", "build_lock", "default_out",
@@ -196,7 +198,7 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
             slave = Path(tmp) / script
             slave.write_text(text, encoding="utf-8")
             build_script(slave, target, sources, user_files, fmi=fmi)
-        stamp.write_text(digest + "\n")
+        write_text(stamp, digest + "\n")
     log.info("built %s", target)
     return target
 
@@ -256,15 +258,12 @@ def build_script(script: Path, target: Path, sources: Optional[List[Path]] = Non
             tops.add(Path(arcname).parts[0])
         staged = stage / script.name
         shutil.copy2(script, staged)
-        # a unique name in the target's folder, renamed into place when complete
-        partial = target.with_name(f".{target.stem}.{os.getpid()}.partial.fmu")
         project = [stage / p for p in (*_PACKAGES, *sorted(tops))]
         try:
-            if fmi == "2":
-                FmuBuilder.build_FMU(staged, dest=partial, project_files=project)
-            else:
-                _build_fmi3(staged, partial, project)
-            partial.replace(target)
+            # built in the stage, then written whole onto the target (orchestrator.files)
+            built = _build(fmi, staged, stage / "fmu_out", project)
+            with atomic_path(target) as tmp:
+                shutil.copyfile(built, tmp)
         finally:
             # pythonfmu imports the script as a top-level module; forget it (and the
             # user's module) so a later build in this process sees the new stage.
@@ -272,15 +271,14 @@ def build_script(script: Path, target: Path, sources: Optional[List[Path]] = Non
                 sys.modules.pop(mod, None)
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
-            if partial.exists():
-                partial.unlink()
     return target
 
 
-def _build_fmi3(staged: Path, partial: Path, project: List[Path]) -> None:
-    """pythonfmu3 writes ``MODEL.fmu`` into a folder: build into a fresh one beside the
-    target, then move the archive to ``partial``."""
+def _build(fmi: str, staged: Path, out: Path, project: List[Path]) -> Path:
+    """Build the slave module ``staged`` with pythonfmu (``fmi="2"``) or pythonfmu3
+    into the fresh folder ``out``; the FMU's path (each names it after its model)."""
+    out.mkdir()
+    if fmi == "2":
+        return Path(FmuBuilder.build_FMU(staged, dest=out, project_files=project))
     from pythonfmu3.builder import FmuBuilder as Fmu3Builder
-    with tempfile.TemporaryDirectory(prefix=f".{partial.stem}.", dir=partial.parent) as d:
-        built = Fmu3Builder.build_FMU(staged, dest=d, project_files=project)
-        Path(built).replace(partial)
+    return Path(Fmu3Builder.build_FMU(staged, dest=out, project_files=project))

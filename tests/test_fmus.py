@@ -346,3 +346,20 @@ def test_a_malformed_default_experiment_is_refused_at_build_in_one_line(tmp_path
     assert code == 2
     assert err.strip().splitlines() == [f"formation-cosim: error: {message}"]
 
+
+# -- the FMU is written whole ----------------------------------------------------------
+
+
+def test_a_link_planted_at_a_predictable_temporary_name_is_not_followed(tmp_path):
+    # The builder wrote through ".NAME.PID.partial.fmu" beside the target: a link
+    # planted there was followed and the file it points to overwritten.
+    from fmus.build import build_block
+    out = tmp_path / "out"
+    out.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    (out / f".WmrPlant.{os.getpid()}.partial.fmu").symlink_to(victim)
+    fmu = build_block("WmrPlant", out, fmi=2)
+    assert victim.read_text() == "keep me"
+    assert zipfile.is_zipfile(fmu) and not fmu.is_symlink()
+    assert not [p.name for p in out.iterdir() if p.name.endswith(".partial")]
