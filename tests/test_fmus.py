@@ -20,6 +20,7 @@ from blocks import Block, BlockError, Output, registry
 from conftest import run_cli
 from controllers import paper
 from controllers.avoidance import obstacle_parameters
+from test_registry import GAIN
 
 BLOCKS = {n: registry.get(n) for n in registry.builtin_names()}
 PARAMS = {
@@ -299,32 +300,18 @@ def test_a_user_blocks_fmu_declares_no_papers_experiment(tmp_path, capsys, fmi):
     assert md.fmiVersion.startswith(fmi) and md.defaultExperiment is None
 
 
-GAIN = '''from blocks import Block, Input, Output, Param
-
-
-class Gain(Block):
-    DESCRIPTION = "y = k u"
-    DEFAULT_EXPERIMENT = {EXPERIMENT}
-    PARAMETERS = (Param("k", 2.0, "1", "gain"),)
-    INPUTS = (Input("u", 0.0, "1", "signal"),)
-    OUTPUTS = (Output("y", "1", "k u", ("u",)),)
-
-    def _reset(self, start_time):
-        pass
-
-    def _evaluate(self):
-        return (self.k * self.u,)
-
-    def _advance(self, t, h):
-        pass
-'''
+def gain(experiment: str) -> str:
+    """The source of a user block ``Gain`` (tests/test_registry.py's) that declares
+    ``DEFAULT_EXPERIMENT = experiment``."""
+    return GAIN.replace("class Gain(Block):\n",
+                        f"class Gain(Block):\n    DEFAULT_EXPERIMENT = {experiment}\n")
 
 
 @pytest.mark.parametrize("fmi", ["2", "3"])
 def test_a_user_blocks_fmu_declares_only_what_its_block_says(tmp_path, fmi):
     from fmus.build import build_block
     src = tmp_path / "gain.py"
-    src.write_text(GAIN.replace("{EXPERIMENT}", '{"stop": 30.0, "step": 0.01}'))
+    src.write_text(gain('{"stop": 30.0, "step": 0.01}'))
     fmu = build_block(f"{src}:Gain", tmp_path / "out", fmi=fmi)
     md = read_model_description(str(fmu))
     assert declared_experiment(md) == {"stop": 30.0, "step": 0.01}
@@ -341,7 +328,7 @@ def test_a_user_blocks_fmu_declares_only_what_its_block_says(tmp_path, fmi):
 def test_a_malformed_default_experiment_is_refused_at_build_in_one_line(tmp_path, capsys,
                                                                          experiment, message):
     src = tmp_path / "gain.py"
-    src.write_text(GAIN.replace("{EXPERIMENT}", experiment))
+    src.write_text(gain(experiment))
     code, _, err = run_cli(capsys, "build", f"{src}:Gain", "--out", tmp_path / "out")
     assert code == 2
     assert err.strip().splitlines() == [f"formation-cosim: error: {message}"]
