@@ -22,7 +22,7 @@ module with the one library of its version):
 from __future__ import annotations
 
 import math
-from typing import (Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple)
+from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from blocks import UNITS, Block, BlockError
 
@@ -128,12 +128,11 @@ class BlockAdapter:
 
     def register(self, slave, variable: Callable[..., object]) -> None:
         """Register every variable with ``slave``, each made by
-        ``variable(kind, decl, name, description=..., getter=..., setter=...)`` (the
+        ``variable(kind, decl, description=..., getter=..., setter=...)`` (the
         library's class with its causality and variability for ``kind``); the
         library's value references must be the adapter's."""
         for vr, kind, decl in self.variables():
-            var = variable(kind, decl, decl.name,
-                           description=f"{decl.description} [{decl.unit}]",
+            var = variable(kind, decl, description=f"{decl.description} [{decl.unit}]",
                            getter=(lambda vr=vr: self.scalar(vr)),
                            setter=(None if kind == OUTPUT else
                                    (lambda value, vr=vr: self.set([vr], [value]))))
@@ -231,9 +230,9 @@ class AdapterSlave:
     subclass sets ``block_class``."""
 
     block_class: type = Block
-    FMI: str = ""
-    ERROR: object = None
-    EXPERIMENT: type = type(None)
+    FMI: str = ""                       # "2" or "3"
+    ERROR: object = None                # the library's error status
+    EXPERIMENT: Optional[type] = None   # the library's DefaultExperiment
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -242,7 +241,7 @@ class AdapterSlave:
         self.adapter.describe(self, self.EXPERIMENT)
         self.adapter.register(self, self.variable)
 
-    def variable(self, kind: int, decl, name: str, **common):
+    def variable(self, kind: int, decl, **common):
         """The library's variable for one declaration (see ``BlockAdapter.register``)."""
         raise NotImplementedError
 

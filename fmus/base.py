@@ -39,9 +39,9 @@ class BlockSlave(AdapterSlave, Fmi2Slave):
     ERROR = Fmi2Status.error
     EXPERIMENT = DefaultExperiment
 
-    def variable(self, kind: int, decl, name: str, **common) -> Real:
+    def variable(self, kind: int, decl, **common) -> Real:
         fixed = kind == PARAMETER
-        return Real(name, causality=_CAUSALITY[kind],
+        return Real(decl.name, causality=_CAUSALITY[kind],
                     variability=Fmi2Variability.fixed if fixed else Fmi2Variability.continuous,
                     initial=Fmi2Initial.exact if fixed else None, **common)
 

@@ -46,9 +46,9 @@ class BlockSlave3(AdapterSlave, Fmi3Slave):
                                        description="simulation time [s]", unit="s",
                                        getter=lambda: self.adapter.time))
 
-    def variable(self, kind: int, decl, name: str, **common) -> Float64:
+    def variable(self, kind: int, decl, **common) -> Float64:
         fixed = kind == PARAMETER
-        return Float64(name, causality=_CAUSALITY[kind],
+        return Float64(decl.name, causality=_CAUSALITY[kind],
                        variability=Fmi3Variability.fixed if fixed else Fmi3Variability.continuous,
                        initial=Fmi3Initial.exact if fixed else None, unit=decl.unit, **common)
 
