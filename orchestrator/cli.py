@@ -448,7 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "against time. With VARIABLEs (globs such as '*_ctrl.e_L'): "
                        "variables.FMT, one panel per VARIABLE.")
     g.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by run or paper "
-                   "(it holds results.csv)")
+                   "(it holds results.csv, .parquet or .npz)")
     g.add_argument("variables", nargs="*", metavar="VARIABLE",
                    help="columns to draw against time, INSTANCE.VARIABLE or a glob")
     g.add_argument("--format", choices=["png", "svg", "pdf"], default="png",

@@ -12,7 +12,7 @@ from orchestrator.analysis.animate import (MAX_FRAMES, animate_runs, ffmpeg_avai
                                            frame_times)
 from orchestrator.errors import OrchestratorError
 
-from test_plots import run_cli, run_dir, third_party  # noqa: F401 - shared fixtures
+from test_plots import other_format, run_cli, run_dir, third_party  # noqa: F401 - shared fixtures
 
 
 def frames(path):
@@ -54,6 +54,16 @@ def test_gif_of_a_run_moves(capsys, run_dir, tmp_path):
         assert len(f.getcolors(maxcolors=1 << 16)) > 8
     with Image.open(out) as im:
         assert im.info.get("duration") == 500          # ms per frame at 2 fps
+
+
+def test_animate_reads_a_parquet_or_npz_run_folder(capsys, other_format):
+    fmt, out, _ = other_format
+    gif = out.parent / "a.gif"
+    code, printed, err = run_cli(capsys, "animate", out, "--out", gif, "--speed", "6",
+                                 "--fps", "1")
+    assert code == 0, err
+    assert printed.strip() == str(gif)
+    assert len(frames(gif)) == len(frame_times(0.0, 6.0, 6.0, 1.0)) == 2
 
 
 def test_two_runs_side_by_side_share_the_clock(run_dir, tmp_path):

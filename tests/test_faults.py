@@ -9,7 +9,7 @@ import pytest
 
 from conftest import run_cli
 from orchestrator.networks.network import Network, save_toml
-from orchestrator.running.results import read_csv
+from orchestrator.files.csv import read_csv
 
 
 def events(log):

@@ -334,7 +334,7 @@ def test_info_and_validate_know_fmi3(fmu3_paths, tmp_path, capsys):
 def test_paper_on_fmi3_fmus_reproduces_the_fmi2_tables(tmp_path, monkeypatch, fmu_paths):
     import fmus.build
     from orchestrator.analysis.paper import run_paper
-    from orchestrator.running.results import read_csv
+    from orchestrator.files.csv import read_csv
     monkeypatch.setattr(fmus.build, "DEFAULT_OUT", tmp_path / "build")
     kw = dict(stop=4.0, t_settle=2.0, quiet=True, record="all", animation="none", jobs=2)
     s2 = run_paper(tmp_path / "p2", **kw)

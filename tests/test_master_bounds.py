@@ -64,7 +64,7 @@ def test_an_output_name_with_a_comma_is_refused(tmp_path, capsys):
 
 def test_an_output_name_with_a_quote_reads_back_with_fmpy(tmp_path, capsys):
     from fmpy.util import read_csv
-    from orchestrator.running.results import read_csv as ours
+    from orchestrator.files.csv import read_csv as ours
     fmu = typed_fmu(tmp_path / "f", names={"x": 'q"x', "count": "y[1]"})
     save_toml(one(fmu), tmp_path / "one.toml")
     code, _, err = run_cli(capsys, "run", tmp_path / "one.toml", "--out", tmp_path / "o",

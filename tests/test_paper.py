@@ -16,7 +16,7 @@ import pytest
 from conftest import largest_prime_factor
 from orchestrator.analysis.paper import run_paper, worker_count
 from orchestrator.errors import SimulationError
-from orchestrator.running.results import read_csv
+from orchestrator.files.csv import read_csv
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

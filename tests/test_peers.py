@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from orchestrator.running import peers
-from orchestrator.running.results import read_csv
+from orchestrator.files.csv import read_csv
 
 STOP, STEP = 2.0, 0.005
 

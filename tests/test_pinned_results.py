@@ -1,6 +1,7 @@
 """Results as files, pinned field by field: the columns of a run, the CSV header and its
 refusals, the atomic write, the CSV and strings round trips, summary.json and the
-output folder (orchestrator/running/results.py)."""
+output folder (orchestrator/running/results.py and the files it is written to,
+orchestrator/files/)."""
 import json
 import math
 import os
@@ -10,6 +11,9 @@ import pytest
 
 from orchestrator.errors import OutputExistsError
 from orchestrator.networks.network import Experiment, Formation, Network
+from orchestrator.files import atomic
+from orchestrator.files import csv as C
+from orchestrator.files import strings as S
 from orchestrator.running import results as R
 
 
@@ -52,38 +56,38 @@ def test_structured_array_of_a_result():
     ('p.x"', "a quote at its start or end"),
 ])
 def test_header_problems(name, problem):
-    assert R.header_problem(name) == problem
+    assert C.header_problem(name) == problem
 
 
 def test_csv_header_quotes_every_name():
-    assert R.csv_header(["p.x", "c.v"]) == '"time","p.x","c.v"'
-    assert R.csv_header(()) == '"time"'
+    assert C.csv_header(["p.x", "c.v"]) == '"time","p.x","c.v"'
+    assert C.csv_header(()) == '"time"'
 
 
 def test_csv_round_trip_is_bit_for_bit(tmp_path):
     r = a_result()
     path = tmp_path / "results.csv"
-    R.write_csv(r, path)
+    C.write_csv(path, r)
     text = path.read_text(encoding="utf-8")
     assert text.splitlines()[0] == '"time","p.x","c.v"'
     assert text.splitlines()[2] == "0.10000000000000001,0.33333333333333331,1e-300"
-    cols, rows = R.read_csv(path)
+    cols, rows = C.read_csv(path)
     assert cols == ["time", "p.x", "c.v"]
-    R.write_csv(R.RunResult(rows=r.rows, columns=["X.aX", "c.vX"]), tmp_path / "x.csv")
-    assert R.read_csv(tmp_path / "x.csv")[0] == ["time", "X.aX", "c.vX"]
+    C.write_csv(tmp_path / "x.csv", R.RunResult(rows=r.rows, columns=["X.aX", "c.vX"]))
+    assert C.read_csv(tmp_path / "x.csv")[0] == ["time", "X.aX", "c.vX"]
     assert rows.tobytes() == r.rows.tobytes()
     one = R.RunResult(rows=r.rows[:1], columns=["p.x", "c.v"])
-    R.write_csv(one, path)
-    assert R.read_csv(path)[1].shape == (1, 3)
+    C.write_csv(path, one)
+    assert C.read_csv(path)[1].shape == (1, 3)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["results.csv", "x.csv"]  # no temporary
 
 
 def test_strings_csv_quotes_text_and_not_numbers(tmp_path):
     r = a_result(strings=[(0.0, "c.mode", "idle"), (0.1, "c.mode", 'say "hi", go')])
-    assert R.strings_csv(r) == ('"time","variable","value"\n0.0,"c.mode","idle"\n'
+    assert S.strings_csv(r) == ('"time","variable","value"\n0.0,"c.mode","idle"\n'
                                 '0.1,"c.mode","say ""hi"", go"\n')
-    R.write_strings(r, tmp_path / "strings.csv")
-    assert (tmp_path / "strings.csv").read_text(encoding="utf-8") == R.strings_csv(r)
+    S.write_strings(tmp_path / "strings.csv", r)
+    assert (tmp_path / "strings.csv").read_text(encoding="utf-8") == S.strings_csv(r)
 
 
 def test_an_atomic_write_that_fails_leaves_the_old_file_and_no_temporary(tmp_path):
@@ -94,7 +98,7 @@ def test_an_atomic_write_that_fails_leaves_the_old_file_and_no_temporary(tmp_pat
         fh.write("half")
         raise RuntimeError("disk full")
     with pytest.raises(RuntimeError, match="disk full"):
-        R._atomic_write(path, broken)
+        atomic.atomic_write(path, broken)
     assert path.read_text(encoding="utf-8") == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]
 
@@ -109,7 +113,7 @@ def test_an_atomic_write_replaces_a_planted_link_instead_of_following_it(tmp_pat
     def write(fh):
         seen.extend(p.name for p in tmp_path.iterdir() if p.name.endswith(".partial"))
         fh.write("new\n")
-    R._atomic_write(path, write)
+    atomic.atomic_write(path, write)
     assert not path.is_symlink() and path.read_text(encoding="utf-8") == "new\n"
     assert target.read_text(encoding="utf-8") == "keep"
     assert seen[0].startswith(".results.csv.") and seen[0].endswith(".partial")
@@ -178,7 +182,7 @@ def test_summary_of_an_empty_run_and_of_a_run_on_disk():
 
 
 def test_write_summary_is_indented_json(tmp_path):
-    R.write_summary({"a": 1, "b": [2]}, tmp_path / "s.json")
+    atomic.write_json(tmp_path / "s.json", {"a": 1, "b": [2]})
     assert (tmp_path / "s.json").read_text(encoding="utf-8") == '{\n  "a": 1,\n  "b": [\n    2\n  ]\n}'
 
 
@@ -201,16 +205,17 @@ def test_results_files_are_utf8_on_a_machine_whose_locale_is_not(tmp_path):
     # lines end in "\n"
     from conftest import python_in_ascii_locale
     r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=["θ.x"])
-    R.write_csv(r, tmp_path / "here.csv")               # the same calls in this process
-    assert R.read_csv(tmp_path / "here.csv")[0] == ["time", "θ.x"]
+    C.write_csv(tmp_path / "here.csv", r)               # the same calls in this process
+    assert C.read_csv(tmp_path / "here.csv")[0] == ["time", "θ.x"]
     out = python_in_ascii_locale(
         "import sys, numpy as np\n"
+        "from orchestrator.files import csv as C, strings as S\n"
         "from orchestrator.running import results as R\n"
         "r = R.RunResult(rows=np.array([[0.0, 1.5]]), columns=['\\u03b8.x'],\n"
         "                strings=[(0.0, 'c.mode', '\\u03bb')])\n"
-        "R.write_csv(r, sys.argv[1] + '/results.csv')\n"
-        "R.write_strings(r, sys.argv[1] + '/strings.csv')\n"
-        "print(ascii(R.read_csv(sys.argv[1] + '/results.csv')[0]))\n", tmp_path)
+        "C.write_csv(sys.argv[1] + '/results.csv', r)\n"
+        "S.write_strings(sys.argv[1] + '/strings.csv', r)\n"
+        "print(ascii(C.read_csv(sys.argv[1] + '/results.csv')[0]))\n", tmp_path)
     assert out.strip() == r"['time', '\u03b8.x']"
     assert (tmp_path / "results.csv").read_bytes() == b'"time","\xce\xb8.x"\n0,1.5\n'
     assert (tmp_path / "strings.csv").read_bytes() == \

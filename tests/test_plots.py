@@ -141,7 +141,44 @@ def test_unknown_variable_is_one_clear_line(capsys, run_dir):
 
 def test_a_folder_without_results_is_refused(capsys, tmp_path):
     code, _, err = run_cli(capsys, "plot", tmp_path)
-    assert code == 2 and "no results.csv in this folder" in err
+    assert code == 2 and ("no results.csv, results.parquet or results.npz in this "
+                          "folder") in err
+
+
+@pytest.fixture(scope="module", params=["parquet", "npz"])
+def other_format(request, tmp_path_factory):
+    """``(format, folder, exit code, stdout)`` of a 6 s kinematic run in-process written
+    as Parquet or NPZ with ``--plot``, and beside it (``csv``) the same run as CSV."""
+    from orchestrator.cli import main
+    root = tmp_path_factory.mktemp(f"fmt-{request.param}")
+    assert main(["run", "kinematic", "--stop", "6", "--backend", "inprocess", "--out",
+                 str(root / "csv"), "--quiet"]) == 0
+    out = root / request.param
+    code = main(["run", "kinematic", "--stop", "6", "--backend", "inprocess", "--format",
+                 request.param, "--plot", "--out", str(out), "--quiet"])
+    return request.param, out, code
+
+
+def test_run_with_parquet_or_npz_and_plot_draws_the_figures(other_format):
+    fmt, out, code = other_format
+    assert code == 0
+    names = {p.name for p in out.iterdir()}
+    assert {f"results.{fmt}", "formation.png", "errors.png", "velocities.png"} <= names
+    assert "results.csv" not in names
+    # read back: the same columns as the CSV of the same run, bit for bit
+    run, csv = plots.load_run(out), plots.load_run(out.parent / "csv")
+    assert list(run.columns) == list(csv.columns) and run.source.name == f"results.{fmt}"
+    for name, values in csv.columns.items():
+        assert run.columns[name].tobytes() == values.tobytes(), name
+
+
+def test_plot_reads_a_parquet_or_npz_run_folder(capsys, other_format, drawn_axes):
+    fmt, out, _ = other_format
+    code, printed, err = run_cli(capsys, "plot", out, "*_ctrl.e_L", "--out",
+                                 out.parent / "fig")
+    assert code == 0, err
+    assert printed.strip() == str(out.parent / "fig" / "variables.png")
+    assert len(drawn_axes) == 1 and len(drawn_axes[0].lines) == 4
 
 
 @pytest.fixture

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import OutputExistsError
+from orchestrator.running.recorder import DiskRecorder
 from orchestrator.running.store import (LOCK_NAME, ColumnSpill, OutputError, OutputFolder,
-                                        RowStream, check_capacity, remove_stale_temp_dirs)
+                                        check_capacity, remove_stale_temp_dirs)
 
 
 def dead_pid() -> int:
@@ -69,9 +70,9 @@ def test_a_link_planted_at_the_result_is_replaced_not_followed(tmp_path):
     out.mkdir()
     (out / "results.csv").symlink_to(victim)
     with OutputFolder(out, force=True) as folder:
-        stream = RowStream(folder, ["a"])
-        stream.write(np.array([[0.0, 1.0]]))
-        stream.close()
+        rec = DiskRecorder(folder, ["a"])
+        rec.rows(np.array([[0.0, 1.0]]))
+        rec.close()
     assert victim.read_text() == "precious"
     assert not (out / "results.csv").is_symlink()
     assert (out / "results.csv").read_text().splitlines()[0] == '"time","a"'
@@ -97,9 +98,12 @@ def test_rows_written_before_sigkill_are_readable_by_fmpy(tmp_path):
     with SIGKILL: the partial CSV holds exactly the 300 rows."""
     script = textwrap.dedent(f"""
         import os, signal, numpy as np
-        from orchestrator.running.store import OutputFolder, RowStream
+        from functools import partial
+        from orchestrator.files.csv import CsvStream
+        from orchestrator.running.store import OutputFolder
         folder = OutputFolder({str(tmp_path / 'out')!r}).open()
-        s = RowStream(folder, ["u.y", "u.z"])
+        tmp, fd = folder.create("results.csv")
+        s = CsvStream(partial(folder.append, fd), ["u.y", "u.z"])
         for c in range(3):
             k = np.arange(100 * c, 100 * (c + 1), dtype=float)
             s.write(np.column_stack([k * 0.1, k, -k]))

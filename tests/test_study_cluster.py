@@ -145,7 +145,7 @@ def test_a_study_sent_to_a_dask_scheduler_by_address(tmp_path, dask_cluster):
     assert list((tmp_path / "w1").rglob("fcosim-fmus-*/Sbsmc.fmu"))
     assert list((tmp_path / "w2").rglob("fcosim-fmus-*/Sbsmc.fmu"))
     # the time series were written by the client, and the rows agree with the table
-    from orchestrator.running.results import read_csv
+    from orchestrator.files.csv import read_csv
     header, series = read_csv(out / "rows" / "run-00004.csv")
     assert series[-1, 0] == 2.0
     rho = series[:, header.index("disturbance.rho")]

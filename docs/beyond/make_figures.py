@@ -35,7 +35,8 @@ from orchestrator.analysis.metrics import (T_SETTLE, chattering, formation_metri
                                           min_clearance, rms)
 from orchestrator.networks.formation_file import load_preset, obstacles_of  # noqa: E402
 from orchestrator.running.master import simulate  # noqa: E402
-from orchestrator.running.results import RunResult, read_csv  # noqa: E402
+from orchestrator.files.csv import read_csv  # noqa: E402
+from orchestrator.running.results import RunResult  # noqa: E402
 
 PRESETS = ("kinematic", "v6", "dynamic", "dynamic-saturated", "delayed-link", "lossy-link",
            "obstacles")

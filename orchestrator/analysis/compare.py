@@ -143,7 +143,8 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
                 force: bool = False, fmt: str = "png", quiet: bool = False) -> dict:
     """Run every controller in every scenario and write the comparison into ``out``."""
     from ..networks.formation import PRESETS
-    from ..running.results import prepare_out_dir, write_summary
+    from ..files.atomic import write_json
+    from ..running.results import prepare_out_dir
     started = time.perf_counter()
     labels = _labels(list(controllers) if controllers else default_controllers())
     scenarios = list(scenarios) if scenarios else list(SCENARIOS)
@@ -172,7 +173,7 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
                "jobs": jobs, "runs": runs}
     summary["figure"] = _tradeoff_figure(runs, out / f"tradeoff.{fmt}").name
     summary["wall_s_total"] = round(time.perf_counter() - started, 3)
-    write_summary(summary, out / "compare.json")
+    write_json(out / "compare.json", summary)
     (out / "compare.md").write_text(compare_markdown(summary), encoding="utf-8")
     if not quiet:
         print((out / "compare.md").read_text())

@@ -104,7 +104,9 @@ def _one_run(task: dict) -> dict:
     summary and the columns the figures need (every row)."""
     from ..networks.formation import preset
     from ..running.master import simulate
-    from ..running.results import summary, write_csv, write_summary
+    from ..files.atomic import write_json
+    from ..files.csv import write_csv
+    from ..running.results import summary
     from .plots import formation_info, formation_json, FORMATION_FILE
     scen, ctrl = task["scenario"], task["controller"]
     base = {"scenario": scen, "controller": ctrl, "folder": f"runs/{scen}-{ctrl}"}
@@ -132,7 +134,7 @@ def _one_run(task: dict) -> dict:
     if result is None:           # failed before the first row
         s = {"network": net.name, "status": "failed", "reason": error or "no rows",
              "rows": 0, "wall_s": 0.0, "experiment": vars(net.experiment).copy()}
-        write_summary(s, folder / "summary.json")
+        write_json(folder / "summary.json", s)
         return dict(base, summary=s, data=None, formation=info, interrupted=interrupted)
     s = summary(result, net, task["t_settle"])
     if task["record"] == "all":
@@ -145,10 +147,10 @@ def _one_run(task: dict) -> dict:
             rows = np.append(rows, len(result.rows) - 1)
         kept = dataclasses.replace(result, rows=result.rows[np.ix_(rows, [0] + idx)],
                                    columns=cols)
-    write_csv(kept, folder / "results.csv")
+    write_csv(folder / "results.csv", kept)
     s["recorded"] = {"rows": int(len(kept.rows)), "columns": len(kept.columns),
                      "every": 1 if task["record"] == "all" else RECORD_EVERY}
-    write_summary(s, folder / "summary.json")
+    write_json(folder / "summary.json", s)
     (folder / FORMATION_FILE).write_text(formation_json(info), encoding="utf-8")
     data = {"time": result.column("time")}
     for c in figure_columns(info, result.columns):
@@ -296,7 +298,8 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
     a metric could not be computed, ``RunInterrupted`` when stopped by a signal."""
     from fmus.build import build_fmus
     from ..progress import Progress
-    from ..running.results import prepare_out_dir, write_summary
+    from ..files.atomic import write_json
+    from ..running.results import prepare_out_dir
     if record not in ("figures", "all"):
         raise OrchestratorError(f"paper: record = {record!r}: use figures or all")
     if animation not in ("gif", "mp4", "none"):
@@ -337,7 +340,7 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
                                                     stopper)
         summary["wall_s_total"] = round(time.perf_counter() - started, 3)
         summary["problems"] = _problems(summary, stopper.signum)
-        write_summary(summary, out / "summary.json")
+        write_json(out / "summary.json", summary)
         (out / "tables.md").write_text(tables_markdown(summary), encoding="utf-8")
     if not quiet:
         print((out / "tables.md").read_text(encoding="utf-8"))

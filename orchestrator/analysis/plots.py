@@ -1,8 +1,8 @@
 """Figures of recorded runs (matplotlib, no display unless asked).
 
-A run is read back from its folder (``results.csv``, ``summary.json`` and, for a
-formation, ``formation.json``: who follows whom, each robot's controller and look-ahead
-distance ``d``) into a ``RunData``. Every figure takes a list of runs and draws one
+A run is read back from its folder (its results, in any format the recorder writes,
+``summary.json`` and, for a formation, ``formation.json``: who follows whom, each
+robot's controller and look-ahead distance ``d``) into a ``RunData``. Every figure takes a list of runs and draws one
 panel per run where curves of two runs would hide each other; robots are told apart by
 colour (``robot_colors``), controllers by ``controller_colors``, which reads the block
 registry so that a controller it has never seen still gets a colour of its own.
@@ -67,6 +67,7 @@ class RunData:
     reason: str = ""
     stop: Optional[float] = None          # the requested stop time [s]
     meta: dict = field(default_factory=dict)
+    source: Optional[Path] = None         # the results file it was read from
 
     @property
     def t(self) -> np.ndarray:
@@ -154,40 +155,19 @@ def write_formation(net, folder: Path) -> Optional[Path]:
     return path
 
 
-def load_run(folder: Path, csv: str = "results.csv") -> RunData:
-    """Read a run folder written by ``run``, ``paper`` or the peers."""
-    from ..running.results import read_csv
-    folder = Path(folder)
-    path = folder / csv
-    if not folder.is_dir():
-        raise OrchestratorError(f"{folder}: no such run folder; give the folder a run "
-                                "wrote (it holds results.csv)")
-    if not path.is_file():
-        raise OrchestratorError(f"{folder}: no {csv} in this folder; give the folder a "
-                                "run wrote (formation-cosim run ... prints it)")
-    try:
-        header, rows = read_csv(path)
-    except (ValueError, OSError) as exc:
-        raise OrchestratorError(f"{path}: not a results CSV ({exc})") from None
-    if not header or header[0] != "time" or rows.shape[1] != len(header):
-        raise OrchestratorError(f"{path}: not a results CSV (its first column must be "
-                                "\"time\")")
+def load_run(folder: Path) -> RunData:
+    """Read a run folder written by ``run``, ``paper`` or the peers, whatever format
+    its rows are in (``orchestrator.files.folder.RunFolder``)."""
+    from ..files.folder import RunFolder, read_json
+    run = RunFolder(folder)
+    header, rows = run.read()
     columns = {name: rows[:, k] for k, name in enumerate(header)}
-    meta = _read_json(folder / "summary.json") or {}
-    formation = _read_json(folder / FORMATION_FILE)
+    meta = run.summary
+    formation = read_json(run.path / FORMATION_FILE)
     stop = (meta.get("experiment") or {}).get("stop")
-    return RunData(columns, formation, label=meta.get("network", folder.name),
+    return RunData(columns, formation, label=meta.get("network", run.path.name),
                    status=meta.get("status", "ok"), reason=meta.get("reason", ""),
-                   stop=stop, meta=meta)
-
-
-def _read_json(path: Path):
-    if not path.is_file():
-        return None
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (ValueError, OSError) as exc:
-        raise OrchestratorError(f"{path}: unreadable JSON ({exc})") from None
+                   stop=stop, meta=meta, source=run.results)
 
 
 # --------------------------------------------------------------------------- colours
@@ -574,7 +554,7 @@ def plot_run(folder: Path, variables: Sequence[str] = (), fmt: str = "png",
     out = Path(out) if out else Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     if not len(run.t):
-        raise OrchestratorError(f"{folder}: results.csv has no rows to plot")
+        raise OrchestratorError(f"{run.source or folder}: no rows to plot")
     paths = []
     if variables:
         paths.append(variables_figure(run, variables, out / f"variables.{fmt}"))

@@ -30,13 +30,13 @@ until a run extracts it into its temporary folder (``"net.ssp!resources/X.fmu"``
 from __future__ import annotations
 
 import logging
-import os
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path, PurePosixPath
 from typing import Dict, List, Optional, Tuple
 
 from ..errors import NetworkError, OutputExistsError
+from ..files.atomic import atomic_path
 from ..fmi.archive import (SSP_MEMBER_SEP, ArchiveReader, check_members, open_archive,
                            outside_archive, split_member)
 from .network import Experiment, Formation, Network
@@ -96,17 +96,12 @@ def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
         root = _ssd_tree(net, sched, members)
         xml = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = out.with_name(f".{out.name}.{os.getpid()}.partial")
-        try:
-            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-                z.writestr(SSD_NAME, xml)
-                # one member per file, however many instances and spellings of it
-                files = {members[n]: paths[n] for n in paths}
-                for member in sorted(files):
-                    z.write(files[member], member, compress_type=zipfile.ZIP_STORED)
-            os.replace(tmp, out)
-        finally:
-            tmp.unlink(missing_ok=True)
+        with atomic_path(out) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr(SSD_NAME, xml)
+            # one member per file, however many instances and spellings of it
+            files = {members[n]: paths[n] for n in paths}
+            for member in sorted(files):
+                z.write(files[member], member, compress_type=zipfile.ZIP_STORED)
     return out
 
 

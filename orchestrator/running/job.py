@@ -114,8 +114,8 @@ def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOption
         for name, text in (files or {}).items():
             folder.write_text(name, text)
         if result.strings:
-            from .results import strings_csv
-            folder.write_text("strings.csv", strings_csv(result))
+            from ..files.strings import STRINGS_FILE, strings_csv
+            folder.write_text(STRINGS_FILE, strings_csv(result))
         if stop and error is None:
             # the run had ended: the signal came while the results were written
             log.warning("%s while the results were written; they are complete",

@@ -166,7 +166,9 @@ def write_run_folder(peer: str, ssp: Path, columns: List[str], rows: np.ndarray,
     from ..analysis.plots import write_formation
     from ..networks.ssp import load_ssp
     from .master import RunResult
-    from .results import summary, write_csv, write_summary
+    from ..files.atomic import write_json
+    from ..files.csv import write_csv
+    from .results import summary
     net = load_ssp(ssp)
     net.experiment.stop, net.experiment.step = stop, step
     out.mkdir(parents=True, exist_ok=True)
@@ -176,9 +178,9 @@ def write_run_folder(peer: str, ssp: Path, columns: List[str], rows: np.ndarray,
     if peer == "fmpy-ssp":
         result.warnings.append("fmpy's simulate_ssp records no initial state: rows "
                                "k = 1..N, the metrics over them")
-    write_csv(result, out / "results.csv")
+    write_csv(out / "results.csv", result)
     s = summary(result, net)
-    write_summary(s, out / "summary.json")
+    write_json(out / "summary.json", s)
     write_formation(net, out)
     return s
 

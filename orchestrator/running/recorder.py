@@ -6,7 +6,8 @@ column, rows ``k`` in order) and writes, into an ``OutputFolder``:
 - the chosen columns (``variables``: globs such as ``"*_ctrl.e_L"``; default all),
 - every ``interval``-th row (``k = 0, n, 2n, ...``) and always the last one,
 - as CSV (fmpy's layout, streamed), Parquet (one row group per chunk, streamed) or
-  NPZ (one array per column, assembled from the spill at the end);
+  NPZ (one array per column, assembled from the spill at the end), each written by
+  its module in ``orchestrator.files`` and read back by ``files.folder.RunFolder``;
 
 and keeps, for the metrics, every row of the columns they need in a ``ColumnSpill``,
 so the metrics see the whole run whatever was chosen for the file, and a run's memory
@@ -15,19 +16,22 @@ does not grow with its length.
 from __future__ import annotations
 
 import fnmatch
-import zipfile
+import functools
+import os
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional, Sequence
+from typing import Iterable, List, Optional, Sequence
 
 import numpy as np
 
 from ..errors import NetworkError
-from .store import ColumnSpill, OutputFolder, RowStream
+from ..files import npz, parquet
+from ..files.csv import CsvStream
+from ..files.folder import RESULT_FILES
+from .store import ColumnSpill, OutputFolder
 
 __all__ = ["DiskRecorder", "FORMATS", "select_columns", "RESULT_FILES"]
 
-FORMATS = ("csv", "parquet", "npz")
-RESULT_FILES = {f: f"results.{f}" for f in FORMATS}
+FORMATS = tuple(RESULT_FILES)
 
 
 def select_columns(columns: Sequence[str], patterns: Optional[Iterable[str]]) -> List[str]:
@@ -69,22 +73,17 @@ class DiskRecorder:
         self._last_kept = True       # whether the newest row seen was written
         self.spill = ColumnSpill(self.columns, metric_columns)
         self.file = self.out.path / RESULT_FILES[fmt]
-        self._stream = None
-        self._parquet = None
-        self._npz_spill = None
+        self._stream = None          # CSV: its CsvStream over the descriptor _fd
+        self._parquet = None         # Parquet: its ParquetStream over the file _fh
+        self._npz_spill = None       # NPZ: the chosen columns, until close()
         if fmt == "csv":
-            self._stream = RowStream(out, self.chosen, final=RESULT_FILES[fmt])
+            self._tmp, self._fd = out.create(self.file.name)
+            self._stream = CsvStream(functools.partial(out.append, self._fd), self.chosen)
         elif fmt == "parquet":
-            try:
-                import pyarrow as pa
-                import pyarrow.parquet as pq
-            except ImportError:
-                raise NetworkError("--format parquet needs pyarrow: pip install "
-                                   "pyarrow, or use --format csv or npz") from None
-            self._schema = pa.schema([(c, pa.float64()) for c in ["time", *self.chosen]])
-            self._tmp, fd = out.create(RESULT_FILES[fmt])
+            parquet.pyarrow("--format parquet")          # before any file is made
+            self._tmp, fd = out.create(self.file.name)
             self._fh = open(fd, "wb", closefd=True)
-            self._parquet = pq.ParquetWriter(self._fh, self._schema)
+            self._parquet = parquet.ParquetStream(self._fh, self.chosen)
         else:
             # the rows it receives are the chosen ones already
             self._npz_spill = ColumnSpill(self.chosen, ["time", *self.chosen])
@@ -108,10 +107,7 @@ class DiskRecorder:
         if self._stream is not None:
             self._stream.write(rows)
         elif self._parquet is not None:
-            import pyarrow as pa
-            self._parquet.write_table(pa.Table.from_arrays(
-                [pa.array(rows[:, j]) for j in range(rows.shape[1])], schema=self._schema))
-            self._fh.flush()
+            self._parquet.write(rows)
         else:
             self._npz_spill.write(rows)
 
@@ -131,21 +127,16 @@ class DiskRecorder:
                 last = self._last[None, :]
                 self._write(last if self._all else last[:, self._pick])
             if self._stream is not None:
-                return self._stream.close(commit)
-            if self._parquet is not None:
+                os.close(self._fd)
+            elif self._parquet is not None:
                 self._parquet.close()
                 self._fh.close()
-                return self.out.commit(self._tmp, RESULT_FILES["parquet"]) if commit else self._tmp
-            return self._write_npz(commit)
+            else:
+                self._tmp, fd = self.out.create(self.file.name)
+                with open(fd, "wb", closefd=True) as fh:
+                    npz.write_columns(fh, ["time", *self.chosen], self._npz_spill.column)
+            return self.out.commit(self._tmp, self.file.name) if commit else self._tmp
         finally:
             self.spill.close()
             if self._npz_spill is not None:
                 self._npz_spill.close()
-
-    def _write_npz(self, commit: bool) -> Path:
-        tmp, fd = self.out.create(RESULT_FILES["npz"])
-        with open(fd, "wb", closefd=True) as fh, zipfile.ZipFile(fh, "w") as z:
-            for name in ["time", *self.chosen]:
-                with z.open(f"{name}.npy", "w", force_zip64=True) as member:
-                    np.lib.format.write_array(member, self._npz_spill.column(name))
-        return self.out.commit(tmp, RESULT_FILES["npz"]) if commit else tmp

@@ -1,11 +1,9 @@
-"""Writing results: CSV like fmpy's (``"time"``, then ``"instance.variable"``) and
-``summary.json``. Files are written to a temporary name and renamed when complete, so
-a result is never half-written."""
+"""A run's result (``RunResult``: its rows, columns and facts) and its summary. The
+files it is written to and read back from are ``orchestrator.files``' (one module per
+format, ``files.atomic`` for writing a file whole)."""
 from __future__ import annotations
 
-import json
 import math
-import os
 from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, List, Optional, Tuple
@@ -14,16 +12,9 @@ import numpy as np
 
 from ..errors import OutputExistsError
 from ..analysis.metrics import T_SETTLE, formation_metrics
+from ..files.columns import MissingColumn
 
-__all__ = ["RunResult", "MissingColumn", "write_csv", "write_strings", "strings_csv", "read_csv",
-           "summary", "write_summary", "prepare_out_dir", "csv_header", "header_problem"]
-
-
-class MissingColumn(KeyError, ValueError):
-    """A column that the run did not record."""
-
-    def __str__(self) -> str:
-        return f"no column {self.args[0]!r} in the results"
+__all__ = ["RunResult", "MissingColumn", "summary", "prepare_out_dir"]
 
 
 @dataclass
@@ -73,73 +64,6 @@ class RunResult:
         return out
 
 
-def header_problem(name: str) -> str:
-    """Why ``name`` cannot be a column of results.csv, or ``""``. fmpy's ``read_csv``
-    (and ours) split the header at every comma and strip the quotes at both ends, so a
-    name with a comma, a line break, or a quote at either end would not read back."""
-    if any(ch in name for ch in ",\n\r\0"):
-        return "a comma or a line break"
-    if name.startswith('"') or name.endswith('"'):
-        return "a quote at its start or end"
-    return ""
-
-
-def csv_header(columns) -> str:
-    """The header line: each name in quotes (see ``header_problem``)."""
-    return ",".join(f'"{c}"' for c in ["time"] + list(columns))
-
-
-def _atomic_write(path: Path, write) -> None:
-    """Write through a temporary file of a name of its own, created exclusively and
-    without following a link (``mkstemp``), renamed into place when complete: two
-    writers never share it, and a link planted at ``path`` is replaced, not followed."""
-    import tempfile
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".partial", dir=path.parent)
-    try:
-        with open(fd, "w", encoding="utf-8", newline="\n") as fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-
-
-def write_csv(result: RunResult, path: Path) -> None:
-    header = csv_header(result.columns)
-
-    def write(fh):
-        fh.write(header + "\n")
-        np.savetxt(fh, result.rows, delimiter=",", fmt="%.17g")
-    _atomic_write(Path(path), write)
-
-
-def strings_csv(result: RunResult) -> str:
-    """The String outputs as CSV: ``"time","variable","value"``, one row per change."""
-    import csv
-    import io
-    fh = io.StringIO()
-    w = csv.writer(fh, quoting=csv.QUOTE_NONNUMERIC, lineterminator="\n")
-    w.writerow(["time", "variable", "value"])
-    for t, name, text in result.strings:
-        w.writerow([t, name, text])
-    return fh.getvalue()
-
-
-def write_strings(result: RunResult, path: Path) -> None:
-    _atomic_write(Path(path), lambda fh: fh.write(strings_csv(result)))
-
-
-def read_csv(path: Path):
-    """``(columns, rows)`` of a CSV written by ``write_csv``."""
-    with open(path, encoding="utf-8") as fh:
-        header = [c.strip('"') for c in fh.readline().rstrip("\n").split(",")]
-        rows = np.loadtxt(fh, delimiter=",", ndmin=2)
-    return header, rows
-
-
 def _clean(x):
     if isinstance(x, float) and not math.isfinite(x):
         return None
@@ -167,10 +91,6 @@ def summary(result: RunResult, net, t_settle: float = T_SETTLE) -> dict:
                                     "each robot's controller outputs (e_L, e_Psi, v, omega, "
                                     "guard_hits) and the reference's x, y")
     return _clean(s)
-
-
-def write_summary(data: dict, path: Path) -> None:
-    _atomic_write(Path(path), lambda fh: json.dump(data, fh, indent=2))
 
 
 def prepare_out_dir(out: Path, force: bool, create: bool = True) -> Path:

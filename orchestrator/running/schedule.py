@@ -213,7 +213,7 @@ def plan(net: Network, interfaces: Dict[str, Interface],
     sources = _check_wires(net, interfaces)
     names = list(net.blocks)
     columns, string_columns = [], []
-    from .results import header_problem
+    from ..files.csv import header_problem
     for n in names:
         for o, var in interfaces[n].outputs.items():
             problem = header_problem(f"{n}.{o}")

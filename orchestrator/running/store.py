@@ -10,18 +10,18 @@
   no longer exists (SIGKILL) is taken over;
 - every file is first written under a name of its own (``results.<pid>.<token>.partial.csv``),
   created exclusively without following symbolic links, and renamed into place when
-  complete, so ``results.csv`` and ``summary.json`` always come from one run.
+  complete (``orchestrator.files.atomic``), so ``results.csv`` and ``summary.json``
+  always come from one run. ``append`` hands each chunk of a file being written to the
+  operating system in one call: after a SIGKILL the partial file holds every chunk
+  written so far, whole (the recorder streams the rows so, ``running.recorder``).
 
-``RowStream`` writes the CSV in chunks while the run goes on, flushing each chunk to
-the operating system: after a SIGKILL, the partial file holds every chunk written so
-far as complete lines, and ``fmpy.util.read_csv`` reads it. ``ColumnSpill`` keeps the
-columns that the metrics need in raw binary files of the run's temporary folder and
-gives them back one at a time, so a run's memory does not grow with its length.
+``ColumnSpill`` keeps the columns that the metrics need in raw binary files of the
+run's temporary folder and gives them back one at a time, so a run's memory does not
+grow with its length.
 """
 from __future__ import annotations
 
 import errno
-import io
 import json
 import os
 import secrets
@@ -35,9 +35,10 @@ from typing import Dict, Iterable, Iterator, List, Optional, Sequence
 import numpy as np
 
 from ..errors import OrchestratorError, OutputExistsError
+from ..files import atomic
 
-__all__ = ["OutputFolder", "OutputError", "RowStream", "ColumnSpill", "LOCK_NAME",
-           "MAX_ROWS", "BYTES_PER_VALUE", "check_capacity", "csv_header",
+__all__ = ["OutputFolder", "OutputError", "ColumnSpill", "LOCK_NAME",
+           "MAX_ROWS", "BYTES_PER_VALUE", "check_capacity",
            "remove_stale_temp_dirs", "pid_alive"]
 
 LOCK_NAME = ".formation-cosim.lock"
@@ -86,12 +87,6 @@ def check_path(path: Path, what: str = "--out") -> Path:
                                   "be made under it; choose another path")
             break
     return p
-
-
-def csv_header(columns: Sequence[str]) -> str:
-    """fmpy's CSV header: every name in double quotes (names are refused earlier when
-    they hold a quote or a line break, see ``orchestrator.networks.network``)."""
-    return ",".join(f'"{c}"' for c in ["time", *columns])
 
 
 def check_capacity(folder: Path, rows: int, columns: int, max_rows: int = MAX_ROWS) -> int:
@@ -218,25 +213,31 @@ class OutputFolder:
         exclusively and without following a link: ``(path, fd)``."""
         tmp = self.temp_name(final)
         try:
-            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW, 0o644)
+            fd = atomic.create(tmp)
         except OSError as exc:
             raise OutputError(f"{tmp}: cannot create ({exc.strerror})") from None
         return tmp, fd
 
+    def append(self, fd: int, data: bytes) -> None:
+        """``data`` into a file of ``create``, whole, in one call; a full disk is one
+        line."""
+        _write_all(fd, data)
+
     def commit(self, tmp: Path, final: str) -> Path:
         """Rename ``tmp`` to ``final``: a link planted at ``final`` is replaced, not
-        followed."""
-        target = self.path / final
-        os.replace(tmp, target)
-        return target
+        followed. Not flushed to disk first: every chunk is with the operating system
+        already, which is what a killed run needs, and a run's end does not wait for
+        the disk."""
+        return atomic.commit(tmp, self.path / final, fsync=False)
 
     def write_bytes(self, final: str, data: bytes) -> Path:
         tmp, fd = self.create(final)
-        try:
-            _write_all(fd, data)
-        finally:
-            os.close(fd)
-        return self.commit(tmp, final)
+        with atomic.committing(tmp, self.path / final, fsync=False):
+            try:
+                _write_all(fd, data)
+            finally:
+                os.close(fd)
+        return self.path / final
 
     def write_text(self, final: str, text: str) -> Path:
         return self.write_bytes(final, text.encode("utf-8"))
@@ -259,51 +260,13 @@ def _read_lock(lock: Path) -> Optional[dict]:
 
 
 def _write_all(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        try:
-            n = os.write(fd, view)
-        except OSError as exc:
-            if exc.errno == errno.ENOSPC:
-                raise OutputError("the disk is full: the results written so far are kept; "
-                                  "free some space and run again") from None
-            raise OutputError(f"cannot write the results ({exc.strerror})") from None
-        view = view[n:]
-
-
-class RowStream:
-    """``results.csv`` written chunk by chunk through a temporary name.
-
-    ``write(rows)`` appends whole lines with one system call and hands them to the
-    operating system at once, so a process killed at any moment leaves a readable
-    file of complete rows. ``close(commit=True)`` renames it into place."""
-
-    def __init__(self, out: OutputFolder, columns: Sequence[str], final: str = "results.csv",
-                 fmt: str = "%.17g") -> None:
-        self.out, self.final, self.fmt = out, final, fmt
-        self.tmp, self.fd = out.create(final)
-        self.rows = 0
-        _write_all(self.fd, (csv_header(columns) + "\n").encode("utf-8"))
-
-    def write(self, rows: np.ndarray) -> None:
-        if not len(rows):
-            return
-        buf = io.StringIO()
-        np.savetxt(buf, rows, delimiter=",", fmt=self.fmt)
-        data = buf.getvalue().encode("ascii")
-        # numpy's savetxt leaves buf in a reference cycle (its writer wrapper), so only
-        # the cyclic collector would free the chunk's text: free it here, or a long run
-        # holds tens of chunks at a time
-        buf.close()
-        _write_all(self.fd, data)
-        self.rows += len(rows)
-
-    def close(self, commit: bool = True) -> Optional[Path]:
-        if self.fd < 0:
-            return None
-        os.close(self.fd)
-        self.fd = -1
-        return self.out.commit(self.tmp, self.final) if commit else self.tmp
+    try:
+        atomic.write_all(fd, data)
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            raise OutputError("the disk is full: the results written so far are kept; "
+                              "free some space and run again") from None
+        raise OutputError(f"cannot write the results ({exc.strerror})") from None
 
 
 class ColumnSpill:

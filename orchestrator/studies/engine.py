@@ -523,7 +523,7 @@ def study_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
 
 def _write_series(out: Path, run: int, columns, rows) -> None:
     from ..running.master import RunResult
-    from ..running.results import write_csv
+    from ..files.csv import write_csv
     folder = out / "rows"
     folder.mkdir(exist_ok=True)
-    write_csv(RunResult(rows, columns), folder / f"run-{run:05d}.csv")
+    write_csv(folder / f"run-{run:05d}.csv", RunResult(rows, columns))

@@ -27,6 +27,8 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..files.atomic import atomic_path, write_text
+
 __all__ = ["metric_columns", "columns_for", "flatten_summary", "settling_times",
            "TableWriter", "read_journal", "read_parquet", "TABLE_CSV", "TABLE_PARQUET"]
 
@@ -173,9 +175,8 @@ class TableWriter:
                                        pa.float64()))
         table = pa.table(dict(zip(self.columns, arrays)))
         target = self.out / TABLE_PARQUET
-        tmp = target.with_name(f".{target.name}.partial")
-        pq.write_table(table, tmp)
-        os.replace(tmp, target)
+        with atomic_path(target) as tmp:
+            pq.write_table(table, tmp)
         self._last_parquet = time.monotonic()
         return target
 
@@ -196,13 +197,7 @@ class TableWriter:
         w.writerow(self.columns)
         for r in self.rows:
             w.writerow([_cell(r.get(c)) for c in self.columns])
-        target = self.out / TABLE_CSV
-        tmp = target.with_name(f".{target.name}.partial")
-        with open(tmp, "w", encoding="utf-8", newline="") as fh:
-            fh.write(buf.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
+        write_text(self.out / TABLE_CSV, buf.getvalue())
 
 
 def read_journal(path: Path, columns: Optional[List[str]] = None) -> Tuple[List[str], List[dict]]:
