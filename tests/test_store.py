@@ -154,3 +154,27 @@ def test_stale_temporary_folders_of_dead_processes_are_removed(tmp_path):
         d.mkdir()
     assert remove_stale_temp_dirs(tmp=tmp_path) == [stale]
     assert live.exists() and other.exists() and not stale.exists()
+
+
+def test_a_full_disk_while_rows_are_appended_is_one_line(tmp_path):
+    # /dev/full refuses every write with ENOSPC, as a full disk does
+    fd = os.open("/dev/full", os.O_WRONLY)
+    try:
+        with OutputFolder(tmp_path / "out") as folder:
+            with pytest.raises(OutputError, match=r"^the disk is full: the results written "
+                                                  r"so far are kept; free some space"):
+                folder.append(fd, b"0,1\n")
+    finally:
+        os.close(fd)
+
+
+def test_a_file_that_fails_to_write_leaves_no_temporary_behind(tmp_path, monkeypatch):
+    import orchestrator.files.atomic as atomic
+
+    def full(fd, data):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(atomic, "write_all", full)
+    with OutputFolder(tmp_path / "out") as folder:
+        with pytest.raises(OutputError, match="the disk is full"):
+            folder.write_text("summary.json", "{}")
+        assert sorted(p.name for p in folder.path.iterdir()) == [LOCK_NAME]
