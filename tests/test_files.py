@@ -43,6 +43,14 @@ def test_each_format_reads_back_what_it_wrote_bit_for_bit(tmp_path, fmt):
 
 
 @pytest.mark.parametrize("fmt", FORMATS)
+def test_a_result_without_rows_reads_back_as_no_rows_of_its_columns(tmp_path, fmt):
+    write, read = FORMATS[fmt]
+    empty = RunResult(rows=np.empty((0, 1 + len(COLUMNS))), columns=list(COLUMNS))
+    names, rows = read(write(tmp_path / f"results.{fmt}", empty))
+    assert names == ["time", *COLUMNS] and rows.shape == (0, 4)
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
 def test_variable_names_choose_time_and_those_columns_as_fmpy_does(tmp_path, fmt):
     write, read = FORMATS[fmt]
     r = a_result()
@@ -117,6 +125,10 @@ def test_a_run_folder_with_two_results_and_no_summary_is_refused_in_one_line(tmp
      "results.parquet: not a results Parquet file"),
     (lambda p: (p / "results.csv").write_text('"x","y"\n1,2\n') and p,
      r"results.csv: not a results CSV file \(its first column must be \"time\"\)"),
+    (lambda p: np.savez(p / "results.npz", x=np.zeros(2), time=np.ones(2)) or p,
+     r"results.npz: not a results NPZ file \(its first column must be \"time\"\)"),
+    (lambda p: np.savez(p / "results.npz", time=np.zeros(2), x=np.ones(3)) or p,
+     r"results.npz: not a results NPZ file \(could not broadcast"),
 ])
 def test_an_unreadable_run_folder_is_one_clear_line(tmp_path, make, match):
     with pytest.raises(ResultsError, match=match):

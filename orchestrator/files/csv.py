@@ -18,6 +18,7 @@ commas and written with ``%.17g``, so every float64 reads back bit for bit.
 from __future__ import annotations
 
 import io
+import warnings
 from pathlib import Path
 from typing import Callable, List, Optional, Sequence, Tuple
 
@@ -98,7 +99,11 @@ def read_csv(filename: PathLike, variable_names: Optional[Sequence[str]] = None
     (``None``: every column), the rows as a 2-D float64 array."""
     with open(filename, encoding="utf-8") as fh:
         header = [c.strip('"') for c in fh.readline().rstrip("\n").split(",")]
-        rows = np.loadtxt(fh, delimiter=",", ndmin=2)
+        with warnings.catch_warnings():          # a header alone: no rows, said below
+            warnings.simplefilter("ignore", UserWarning)
+            rows = np.loadtxt(fh, delimiter=",", ndmin=2)
+    if not rows.size:
+        rows = rows.reshape(0, len(header))
     if variable_names is None:
         return header, rows
     pick = chosen(header, variable_names)

@@ -45,13 +45,10 @@ def write_npz(filename: PathLike, result, columns: Optional[Sequence[str]] = Non
 def read_npz(filename: PathLike, variable_names: Optional[Sequence[str]] = None
              ) -> Tuple[List[str], np.ndarray]:
     """``(names, rows)`` of a results NPZ: ``"time"`` and then ``variable_names``
-    (``None``: every column, in the archive's order), the rows as a 2-D float64 array."""
+    (``None``: every column, in the archive's order, ``"time"`` first as the recorder
+    writes it), the rows as a 2-D float64 array."""
     with np.load(filename, allow_pickle=False) as z:
-        names = list(z.files)
-        if "time" in names:               # time first, whatever wrote the archive
-            names.remove("time")
-            names.insert(0, "time")
-        names = [names[k] for k in chosen(names, variable_names)]
+        names = [z.files[k] for k in chosen(z.files, variable_names)]
         columns = [z[n] for n in names]
     rows = np.empty((len(columns[0]) if columns else 0, len(names)), dtype=np.float64)
     for k, c in enumerate(columns):
