@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import OutputExistsError
+from orchestrator.running.recorder import DiskRecorder
 from orchestrator.running.store import (LOCK_NAME, ColumnSpill, OutputError, OutputFolder,
-                                        RowStream, check_capacity, remove_stale_temp_dirs)
+                                        check_capacity, remove_stale_temp_dirs)
 
 
 def dead_pid() -> int:
@@ -69,9 +70,9 @@ def test_a_link_planted_at_the_result_is_replaced_not_followed(tmp_path):
     out.mkdir()
     (out / "results.csv").symlink_to(victim)
     with OutputFolder(out, force=True) as folder:
-        stream = RowStream(folder, ["a"])
-        stream.write(np.array([[0.0, 1.0]]))
-        stream.close()
+        rec = DiskRecorder(folder, ["a"])
+        rec.rows(np.array([[0.0, 1.0]]))
+        rec.close()
     assert victim.read_text() == "precious"
     assert not (out / "results.csv").is_symlink()
     assert (out / "results.csv").read_text().splitlines()[0] == '"time","a"'
@@ -97,9 +98,12 @@ def test_rows_written_before_sigkill_are_readable_by_fmpy(tmp_path):
     with SIGKILL: the partial CSV holds exactly the 300 rows."""
     script = textwrap.dedent(f"""
         import os, signal, numpy as np
-        from orchestrator.running.store import OutputFolder, RowStream
+        from functools import partial
+        from orchestrator.files.csv import CsvStream
+        from orchestrator.running.store import OutputFolder
         folder = OutputFolder({str(tmp_path / 'out')!r}).open()
-        s = RowStream(folder, ["u.y", "u.z"])
+        tmp, fd = folder.create("results.csv")
+        s = CsvStream(partial(folder.append, fd), ["u.y", "u.z"])
         for c in range(3):
             k = np.arange(100 * c, 100 * (c + 1), dtype=float)
             s.write(np.column_stack([k * 0.1, k, -k]))
@@ -150,3 +154,27 @@ def test_stale_temporary_folders_of_dead_processes_are_removed(tmp_path):
         d.mkdir()
     assert remove_stale_temp_dirs(tmp=tmp_path) == [stale]
     assert live.exists() and other.exists() and not stale.exists()
+
+
+def test_a_full_disk_while_rows_are_appended_is_one_line(tmp_path):
+    # /dev/full refuses every write with ENOSPC, as a full disk does
+    fd = os.open("/dev/full", os.O_WRONLY)
+    try:
+        with OutputFolder(tmp_path / "out") as folder:
+            with pytest.raises(OutputError, match=r"^the disk is full: the results written "
+                                                  r"so far are kept; free some space"):
+                folder.append(fd, b"0,1\n")
+    finally:
+        os.close(fd)
+
+
+def test_a_file_that_fails_to_write_leaves_no_temporary_behind(tmp_path, monkeypatch):
+    import orchestrator.files.atomic as atomic
+
+    def full(fd, data):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(atomic, "write_all", full)
+    with OutputFolder(tmp_path / "out") as folder:
+        with pytest.raises(OutputError, match="the disk is full"):
+            folder.write_text("summary.json", "{}")
+        assert sorted(p.name for p in folder.path.iterdir()) == [LOCK_NAME]
