@@ -60,7 +60,7 @@ def _peak_mib() -> float:
 
 
 def child_ours(args) -> dict:
-    from orchestrator.networks.formation import FormationSpec, build_network, preset, tree
+    from orchestrator.formation.builder import FormationSpec, build_network, preset, tree
     from orchestrator.running.master import simulate
     if args.tree:
         net = build_network(FormationSpec(tree(args.tree)), name=f"tree{args.tree}")
@@ -290,7 +290,7 @@ def child_streamed(args) -> dict:
     """A run as ``formation-cosim run`` makes it: rows streamed to a CSV in a folder of
     its own, the metrics read back from disk, nothing held in memory."""
     import shutil
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.running.job import run_into
     from orchestrator.running.master import RunOptions
     net = preset("kinematic", "afsbsmc")
@@ -367,7 +367,7 @@ def main(argv=None) -> int:
         args.json = HERE / ("bench-quick.json" if args.quick else "bench.json")
     sys.path.insert(0, str(ROOT))
     from fmus.build import build_fmus, build_script
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.networks.ssp import export_ssp
     build_fmus()
     build_fmus(fmi="3")
@@ -437,7 +437,8 @@ def main(argv=None) -> int:
                              runs["fmu"][0]["sets_skipped"])
     report["floor3"] = _floor3(floors3, report["floor"])
     report["ratios"] = ratios
-    report["results"] = _result_differences(saved, net.formation)
+    from orchestrator.formation.roles import formation_of
+    report["results"] = _result_differences(saved, formation_of(net))
     report["scaling"] = _scaling(args.scaling_stop, args.repeat)
     report["memory"] = _memory(args.memory_stop, c["fmu"], args.stop)
     report["targets"] = _targets(report)
@@ -493,7 +494,7 @@ def _result_differences(saved: dict, formation) -> dict:
     """RMS of each follower's errors in each contender's rows ``k = 1..N`` (the rows
     every contender has), and the largest difference of each to ours."""
     import numpy as np
-    from orchestrator.analysis.metrics import rms
+    from orchestrator.formation.metrics import rms
     out = {}
     for name, path in saved.items():
         d = np.load(path)

@@ -49,7 +49,8 @@ def monolithic(net):
     ft = [n for n in names if any(o.depends for o in type(blocks[n]).OUTPUTS)]
     static = [n for n in names if n not in ft]
     # controllers: the leader's before its followers' (the formation tree, breadth first)
-    f = net.formation
+    from orchestrator.formation.roles import formation_of
+    f = formation_of(net)
     robot_order, frontier = [f.leader], [f.leader]
     while frontier:
         frontier = [r for r in f.followers if f.followers[r] in frontier]
@@ -136,7 +137,7 @@ def wedge_by_hand(net):
 
 
 def measure(stop: float, repeat: int) -> dict:
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.running.master import simulate
     mono, hand, inproc, loop = [], [], [], []
     for _ in range(repeat):            # interleaved, medians: the machine is shared

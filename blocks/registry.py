@@ -2,7 +2,9 @@
 
 Every place that needs to know which blocks exist (the FMU builder, the in-process
 backend, the CLI's choices, the formation's defaults, the plots' colours) asks this
-module; the built-ins are listed here once, in ``BUILTIN``.
+module; the built-ins are listed here once, in ``BUILTIN``, as data (``"module:Class"``
+strings imported when first asked for), so that ``blocks`` imports nothing of
+``plant`` or ``controllers``.
 
 A *role* says where a block sits in a formation: ``plant`` (a robot), ``controller``
 (a formation controller with the shared controller interface), ``source`` (reference,
@@ -36,8 +38,8 @@ from . import Block, BlockError
 
 __all__ = ["ROLES", "BUILTIN", "ENTRY_POINT_GROUP", "PAPER_CONTROLLERS", "Entry",
            "BlockSource", "builtin_names", "is_builtin", "get", "entry", "names_with_role",
-           "is_block_ref", "resolve", "role_of", "fmu_name", "source_of",
-           "controller_keys", "controller_ref", "colors"]
+           "is_block_ref", "resolve", "declared_role", "fmu_name", "source_of",
+           "controller_keys", "controller_ref"]
 
 ROLES = ("plant", "controller", "source", "other")
 ENTRY_POINT_GROUP = "formation_cosim.blocks"
@@ -76,11 +78,6 @@ BUILTIN: Dict[str, Entry] = {e.name: e for e in (
 
 #: The two controllers of the paper itself (its Tables 2 and 3 compare these).
 PAPER_CONTROLLERS = ("Sbsmc", "Afsbsmc")
-
-#: Plot colours: the paper's two as in its figures, then one per further controller.
-_PAPER_COLORS = {"Sbsmc": "black", "Afsbsmc": "tab:red"}
-_PALETTE = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
-            "tab:cyan", "tab:gray")
 
 _LOADED: Dict[str, type] = {}
 
@@ -272,24 +269,14 @@ def source_of(ref: str) -> BlockSource:
 
 # -- roles and what derives from them ------------------------------------------------
 
-def role_of(ref: str) -> str:
-    """The role of a block: the registry's for a built-in; else the class's ``ROLE``
-    attribute if it has one, else judged from its ports (the shared controller
-    interface, a robot's ``v, omega -> x, y, theta``, no inputs: a source)."""
+def declared_role(ref: str) -> Optional[str]:
+    """The role a block declares: the registry's for a built-in, else the class's
+    ``ROLE`` attribute if it is one of ``ROLES``; None when it declares none (the
+    formation layer then judges it from its ports, ``orchestrator.formation.roles``)."""
     if ref in BUILTIN:
         return BUILTIN[ref].role
-    cls = resolve(ref)
-    role = getattr(cls, "ROLE", None)
-    if role in ROLES:
-        return role
-    inputs = {i.name for i in cls.INPUTS}
-    outputs = {o.name for o in cls.OUTPUTS}
-    from controllers.interface import CONTROLLER_INPUT_NAMES, CONTROLLER_OUTPUT_NAMES
-    if set(CONTROLLER_INPUT_NAMES) <= inputs and set(CONTROLLER_OUTPUT_NAMES) <= outputs:
-        return "controller"
-    if {"v", "omega"} <= inputs and {"x", "y", "theta"} <= outputs:
-        return "plant"
-    return "source" if not inputs else "other"
+    role = getattr(resolve(ref), "ROLE", None)
+    return role if role in ROLES else None
 
 
 def controller_keys() -> Dict[str, str]:
@@ -308,19 +295,3 @@ def controller_ref(text: str) -> str:
         return text
     raise BlockError(f"unknown controller {text!r}: use one of {', '.join(keys)}, "
                      "path/to/file.py:Class, package.module:Class or an .fmu file")
-
-
-def colors(names: Optional[List[str]] = None) -> Dict[str, str]:
-    """A plot colour per controller name: the paper's two as in its figures (SBSMC
-    black, AFSBSMC red), the other built-ins from a fixed palette in registry order,
-    then the user blocks in ``names``; a built-in keeps its colour in every figure."""
-    ordered = names_with_role("controller")
-    ordered += [n for n in (names or []) if n not in ordered]
-    out, k = {}, 0
-    for n in ordered:
-        if n in _PAPER_COLORS:
-            out[n] = _PAPER_COLORS[n]
-        else:
-            out[n] = _PALETTE[k % len(_PALETTE)]
-            k += 1
-    return out if names is None else {n: out[n] for n in names}

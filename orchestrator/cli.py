@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import List, Optional
 
 from .errors import NetworkError, OrchestratorError, SimulationError
-from .networks.load import load_network
+from .formation.load import load_network
 
 __all__ = ["main", "load_network", "parse_set", "parse_value", "parse_swap", "parse_limit"]
 
@@ -83,7 +83,7 @@ def parse_swap(text: str):
 
 
 def _apply_options(net, args):
-    from .networks.formation import swap
+    from .formation.builder import swap
     if getattr(args, "stop", None) is not None:
         net.experiment.stop = args.stop
     if getattr(args, "step", None) is not None:
@@ -245,7 +245,7 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_expand(args) -> int:
-    from .networks.formation_file import expand
+    from .formation.files import expand
     net = expand(args.formation, Path(args.out), args.controller, args.fmu_dir, args.force)
     print(f"{net.name}: {len(net.blocks)} blocks, {len(net.connections)} connections "
           f"-> {args.out}")

@@ -105,13 +105,14 @@ def assert_same_network(back, net, fmu_of=None):
         assert list(got.parameters.items()) == list(b.parameters.items()), name
     assert [(c.src, c.dst) for c in back.connections] == \
         [(c.src, c.dst) for c in net.connections]
-    if net.formation is None:
-        assert back.formation is None
+    from orchestrator.formation.roles import formation_of
+    if formation_of(net) is None:
+        assert formation_of(back) is None
     else:
-        assert back.formation is not None, "the formation was lost"
-        assert back.formation.reference == net.formation.reference
-        assert back.formation.leader == net.formation.leader
-        assert back.formation.followers == net.formation.followers
+        assert formation_of(back) is not None, "the formation was lost"
+        assert formation_of(back).reference == formation_of(net).reference
+        assert formation_of(back).leader == formation_of(net).leader
+        assert formation_of(back).followers == formation_of(net).followers
 
 
 def wrap_units(monkeypatch, change):

@@ -202,7 +202,7 @@ def test_a_swap_that_does_not_fit_the_slot_is_refused_naming_what_is_missing(
 
 
 def test_a_swap_between_controllers_carries_the_role_gains_the_new_block_declares():
-    from orchestrator.networks.formation import preset, swap
+    from orchestrator.formation.builder import preset, swap
     net = preset("kinematic", "afsbsmc")
     rep = swap(net, "j_ctrl", "Sbsmc")
     assert net.blocks["j_ctrl"].parameters["g1"] == 0.01 and "g1" in rep.carried

@@ -7,7 +7,7 @@ import pytest
 
 from orchestrator.cli import main, parse_set, parse_swap
 from orchestrator.errors import NetworkError
-from orchestrator.networks.formation import preset
+from orchestrator.formation.builder import preset
 from orchestrator.networks.network import save_toml
 
 from conftest import leaked, run_cli

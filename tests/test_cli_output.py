@@ -46,7 +46,7 @@ def test_runs_typed_in_order_each_get_their_own_folder(capsys, tmp_path, monkeyp
 
 def test_the_digest_names_what_changed(tmp_path, monkeypatch):
     from orchestrator.cli import default_out_dir
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     monkeypatch.chdir(tmp_path)
     ns = argparse.Namespace
     plain = default_out_dir(preset("kinematic"), ns(swap=None, set=None, stop=None))
@@ -59,7 +59,7 @@ def test_the_digest_names_what_changed(tmp_path, monkeypatch):
 
 def test_a_hostile_network_name_stays_under_results(tmp_path, monkeypatch):
     from orchestrator.cli import default_out_dir
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     monkeypatch.chdir(tmp_path)
     net = preset("kinematic")
     net.name = "../../../x/../y"

@@ -10,7 +10,7 @@ import pytest
 from controllers import (Afsbsmc, DesaiFl, EightTrajectory, FOLLOWER_GAINS, LEADER_GAINS,
                          SbsmcSat, SuperTwisting)
 from controllers.smc import super_twisting_gains
-from orchestrator.analysis.metrics import chattering, rms
+from orchestrator.formation.metrics import chattering, rms
 from plant import WmrPlant
 
 LEADER = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
@@ -173,7 +173,7 @@ def test_super_twisting_reaches_sigma_star_zero_in_finite_time():
 
 
 def test_super_twisting_rejects_the_disturbed_preset_without_sbsmc_chattering():
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.running.master import simulate
     out = {}
     for c in ("sbsmc", "supertwisting"):

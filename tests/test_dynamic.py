@@ -6,7 +6,7 @@ import pytest
 
 from blocks import ParameterError
 from controllers.tracker import VelocityTracker, turning_first
-from orchestrator.networks.formation_file import load_preset
+from orchestrator.formation.files import load_preset
 from orchestrator.running.master import simulate
 from plant.dynamic import TURTLEBOT3_BURGER, WmrDynamicPlant, wheel_speeds
 from plant.linear import step_operators

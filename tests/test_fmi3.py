@@ -15,7 +15,7 @@ from conftest import run_cli
 from orchestrator.errors import NetworkError
 from orchestrator.fmi.model import interface_from_model_description
 from orchestrator.fmi.units import Fmu3Unit, FmuCache, FmuUnit
-from orchestrator.networks.formation import preset
+from orchestrator.formation.builder import preset
 from orchestrator.networks.network import Network, save_toml
 from orchestrator.running.master import simulate
 

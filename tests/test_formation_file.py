@@ -6,11 +6,12 @@ import pytest
 import tomli_w
 
 from orchestrator.errors import NetworkError
-from orchestrator.networks.formation import preset
-from orchestrator.networks.formation_file import (PRESET_FILES, formation_from_dict,
+from orchestrator.formation.builder import preset
+from orchestrator.formation.files import (PRESET_FILES, formation_from_dict,
                                                   load_formation, load_preset)
 from orchestrator.networks.network import load_toml
 from orchestrator.running.master import simulate
+from orchestrator.formation.roles import formation_of
 
 
 
@@ -47,7 +48,7 @@ def test_wedge_from_its_file_runs_the_same_rows():
 
 def test_presets_are_package_data():
     text = open(PRESET_FILES["kinematic"].parents[3] / "pyproject.toml").read()
-    assert '"orchestrator.networks" = ["formations/*.toml"]' in text
+    assert '"orchestrator.formation" = ["formations/*.toml"]' in text
     assert {"kinematic", "v6", "dynamic", "dynamic-saturated", "delayed-link",
             "lossy-link", "obstacles"} <= set(PRESET_FILES)
 
@@ -74,7 +75,7 @@ def test_run_takes_a_formation_file_of_six_robots_in_a_v(capsys, tmp_path):
         assert f"rms {f}:" in out
     net = load_formation(PRESET_FILES["v6"])
     assert sum(b.fmu == "WmrPlant" for b in net.blocks.values()) == 6
-    assert net.formation.followers == {"l1": "a", "l2": "l1", "l3": "l2", "r1": "a", "r2": "r1"}
+    assert formation_of(net).followers == {"l1": "a", "l2": "l1", "l3": "l2", "r1": "a", "r2": "r1"}
 
 
 def test_expand_writes_a_network_toml_that_runs_like_the_file(capsys, tmp_path):

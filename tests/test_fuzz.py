@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from orchestrator.cli import _apply_options, parse_limit, parse_set, parse_swap
 from orchestrator.errors import NetworkError
-from orchestrator.networks.formation import preset
+from orchestrator.formation.builder import preset
 from orchestrator.networks.network import Network, load_toml, save_toml
 from orchestrator.networks.ssp import load_ssp
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import SimulationError
-from orchestrator.networks.formation import preset
+from orchestrator.formation.builder import preset
 from orchestrator.networks.network import Network
 from orchestrator.running.master import RunOptions, simulate
 

@@ -7,7 +7,7 @@ import pytest
 from blocks import ParameterError
 from controllers.link import CHANNELS, InstantLink, Link
 from orchestrator.fmi.units import FmuCache
-from orchestrator.networks.formation_file import load_preset
+from orchestrator.formation.files import load_preset
 from orchestrator.networks.network import Network
 from orchestrator.running.master import interfaces_of, plan, simulate
 
@@ -47,7 +47,7 @@ def test_a_delayed_link_has_no_feed_through_so_the_schedule_keeps_no_hop():
     net = load_preset("delayed-link")
     cache = FmuCache()
     try:
-        p = plan(net, interfaces_of(net, None, cache, "inprocess"))
+        p = plan(net, interfaces_of(net, fmu_dir=None, cache=cache, backend="inprocess"))
     finally:
         cache.close()
     for f in ("j", "k", "l"):

@@ -7,7 +7,7 @@ import pytest
 
 from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS, Sbsmc
 from orchestrator.errors import NetworkError, SimulationError
-from orchestrator.networks.formation import preset
+from orchestrator.formation.builder import preset
 from orchestrator.running.master import simulate
 from orchestrator.networks.network import Network
 from plant import WmrPlant

@@ -190,7 +190,7 @@ def test_the_xml_parsed_from_one_ssp_is_bounded(tmp_path, monkeypatch):
 
 # 12.11 ---------------------------------------------------------------------------------
 def test_a_chain_of_1100_robots_fits_in_info_validate_and_run(tmp_path, capsys, fmu_paths):
-    from orchestrator.networks.formation import FormationSpec, Robot, build_network
+    from orchestrator.formation.builder import FormationSpec, Robot, build_network
     robots = [Robot("r0", (0.0, 0.0, 0.0))] + [
         Robot(f"r{k}", (-1.0 * k, 0.0, 0.0), leader=f"r{k - 1}", L_d=1.0, Psi_d=math.pi)
         for k in range(1, 1100)]

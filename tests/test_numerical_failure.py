@@ -8,8 +8,9 @@ import pytest
 
 from conftest import run_cli
 from orchestrator.errors import SimulationError
-from orchestrator.networks.formation import preset
-from orchestrator.running.master import DIVERGENCE_BOUND, simulate
+from orchestrator.formation.builder import preset
+from orchestrator.formation.roles import DIVERGENCE_BOUND
+from orchestrator.running.master import simulate
 
 
 def crippled(stop=40.0):

@@ -5,9 +5,10 @@ import numpy as np
 import pytest
 
 from controllers.avoidance import ObstacleAvoidance, obstacle_parameters
-from orchestrator.analysis.metrics import min_clearance, rms
-from orchestrator.networks.formation_file import formation_from_dict, load_preset, obstacles_of
+from orchestrator.formation.metrics import min_clearance, rms
+from orchestrator.formation.files import formation_from_dict, load_preset, obstacles_of
 from orchestrator.running.master import simulate
+from orchestrator.formation.roles import formation_of
 
 ROBOTS = ("i", "j", "k", "l")
 
@@ -150,7 +151,7 @@ def test_followers_hear_the_corrected_command_their_leader_executes():
         assert srcs[f"c_track.{ch}_c"] == f"c_avoid.{ch}"
     net = load_preset("obstacles")
     srcs = {c.dst: c.src for c in net.connections}
-    for f, lead in net.formation.followers.items():
+    for f, lead in formation_of(net).followers.items():
         assert srcs[f"{f}_ctrl.v_l"] == f"{lead}_avoid.v"
     assert not [c for c in net.connections if c.src.endswith("_ctrl.v")
                 and not c.dst.endswith("_avoid.v_c")]

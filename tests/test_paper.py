@@ -125,7 +125,7 @@ def _chattering(t, u, t_settle):
 
 def test_summary_equals_a_recomputation_from_the_csv(paper):
     # The formulas of docs/metrics.md written out here in plain Python, independent of
-    # orchestrator.analysis.metrics, applied to the CSV columns.
+    # orchestrator.formation.metrics, applied to the CSV columns.
     out, s = paper
     on_disk = json.loads((out / "summary.json").read_text())
     for r, saved in zip(s["runs"], on_disk["runs"]):

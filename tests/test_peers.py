@@ -32,7 +32,7 @@ def test_a_missing_ssp_is_one_clear_line(capsys, tmp_path):
 
 @pytest.fixture(scope="module")
 def wedge_ssp(tmp_path_factory, fmu_paths):
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.networks.ssp import export_ssp
     net = preset("kinematic", "sbsmc")
     net.experiment.stop = STOP

@@ -9,6 +9,8 @@ import pytest
 from blocks import Block, BlockError, Input, Output, Param, registry
 from blocks.checks import ProtocolError, check_block_class
 from blocks.templates import KINDS, default_file, render, write_template
+from orchestrator.analysis.plots import controller_colors
+from orchestrator.formation.roles import role_of
 
 from test_blocks import GOOD   # the same well-formed user block as the block tests
 
@@ -304,38 +306,38 @@ def role_class(tmp_path, name, inputs, outputs, role=None):
 
 def test_the_role_of_a_user_block_from_its_attribute_or_its_ports(tmp_path):
     from controllers.interface import CONTROLLER_INPUT_NAMES, CONTROLLER_OUTPUT_NAMES
-    assert registry.role_of("WmrDynamicPlant") == "plant"
-    assert registry.role_of("Link") == "other"
+    assert role_of("WmrDynamicPlant") == "plant"
+    assert role_of("Link") == "other"
     ctl = role_class(tmp_path, "Ctl", CONTROLLER_INPUT_NAMES, CONTROLLER_OUTPUT_NAMES)
-    assert registry.role_of(ctl) == "controller"
+    assert role_of(ctl) == "controller"
     half = role_class(tmp_path, "Half", CONTROLLER_INPUT_NAMES, ("v", "omega"))
-    assert registry.role_of(half) == "other"
+    assert role_of(half) == "other"
     fewer = role_class(tmp_path, "Fewer", CONTROLLER_INPUT_NAMES[1:], CONTROLLER_OUTPUT_NAMES)
-    assert registry.role_of(fewer) == "other"
+    assert role_of(fewer) == "other"
     robot = role_class(tmp_path, "Robot", ("v", "omega", "rho"), ("x", "y", "theta"))
-    assert registry.role_of(robot) == "plant"
+    assert role_of(robot) == "plant"
     bare = role_class(tmp_path, "Bare", ("v", "omega"), ("x", "y", "theta"))
-    assert registry.role_of(bare) == "plant"
+    assert role_of(bare) == "plant"
     arm = role_class(tmp_path, "Arm", ("v",), ("x", "y", "theta"))
-    assert registry.role_of(arm) == "other"
+    assert role_of(arm) == "other"
     blind = role_class(tmp_path, "Blind", ("v", "omega"), ("x", "y"))
-    assert registry.role_of(blind) == "other"
+    assert role_of(blind) == "other"
     src = role_class(tmp_path, "Src", (), ("s",))
-    assert registry.role_of(src) == "source"
+    assert role_of(src) == "source"
     declared = role_class(tmp_path, "Decl", (), ("s",), role="plant")
-    assert registry.role_of(declared) == "plant"
+    assert role_of(declared) == "plant"
     unknown = role_class(tmp_path, "Unk", (), ("s",), role="robot")
-    assert registry.role_of(unknown) == "source"
+    assert role_of(unknown) == "source"
 
 
 def test_colours_paper_two_then_the_palette_in_registry_order_then_the_users():
-    assert registry.colors() == {"Sbsmc": "black", "Afsbsmc": "tab:red", "DesaiFl": "tab:blue",
+    assert controller_colors() == {"Sbsmc": "black", "Afsbsmc": "tab:red", "DesaiFl": "tab:blue",
                                  "SbsmcSat": "tab:orange", "SuperTwisting": "tab:purple"}
-    assert registry.colors(["mine.py:A", "Afsbsmc", "SuperTwisting", "mine.py:B"]) == {
+    assert controller_colors(["mine.py:A", "Afsbsmc", "SuperTwisting", "mine.py:B"]) == {
         "mine.py:A": "tab:brown", "Afsbsmc": "tab:red", "SuperTwisting": "tab:purple",
         "mine.py:B": "tab:pink"}
     many = [f"u{k}.py:C" for k in range(7)]
-    got = registry.colors(many)
+    got = controller_colors(many)
     assert [got[n] for n in many] == ["tab:brown", "tab:pink", "tab:olive", "tab:cyan",
                                       "tab:gray", "tab:blue", "tab:orange"]   # wraps round
 

@@ -8,9 +8,10 @@ import zipfile
 import pytest
 
 from orchestrator.errors import NetworkError
-from orchestrator.networks.formation import preset
-from orchestrator.networks.network import Experiment, Formation, Network, load_toml, save_toml
+from orchestrator.formation.builder import preset
+from orchestrator.networks.network import Experiment, Network, load_toml, save_toml
 from orchestrator.networks.ssp import SSD_NAME, load_ssp
+from orchestrator.formation.roles import FORMATION, Formation, formation_of, set_formation
 
 from conftest import assert_same_network
 
@@ -63,7 +64,7 @@ def a_network():
     net.connect("reference.x", "i_ctrl.x_l")
     net.connect("i.x", "i_ctrl.x")
     net.connect("i_ctrl.v", "i.v")
-    net.formation = Formation("reference", "i", {"j": "i"})
+    set_formation(net, Formation("reference", "i", {"j": "i"}))
     return net
 
 
@@ -83,7 +84,7 @@ def test_toml_round_trip_gives_the_same_network_field_by_field(tmp_path, make):
 
 def test_toml_round_trip_of_a_network_without_formation(tmp_path):
     net = a_network()
-    net.formation = None
+    set_formation(net, None)
     save_toml(net, tmp_path / "n.toml")
     back = load_toml(tmp_path / "n.toml")
     assert_same_network(back, net)
@@ -101,8 +102,8 @@ def test_toml_defaults_for_what_a_file_leaves_out(tmp_path):
     assert (back.experiment.start, back.experiment.stop, back.experiment.step) == (0.0, 160.0, 0.005)
     assert back.blocks["p"].parameters == {}
     assert back.connections == []
-    assert (back.formation.reference, back.formation.leader) == ("reference", "i")
-    assert back.formation.followers == {"p": "i"}
+    assert (formation_of(back).reference, formation_of(back).leader) == ("reference", "i")
+    assert formation_of(back).followers == {"p": "i"}
 
 
 # -- SSP, written by hand ----------------------------------------------------------------
@@ -181,7 +182,7 @@ def expected_hand_network(path):
     net.add("q", f"{path}!resources/Plant.fmu")
     for a, b in [("p.x", "c.x"), ("p.theta", "c.theta"), ("c.v", "p.v"), ("c.omega", "p.omega")]:
         net.connect(a, b)
-    net.formation = Formation("c", "p", {"q": "p"})
+    set_formation(net, Formation("c", "p", {"q": "p"}))
     return net
 
 
@@ -199,7 +200,7 @@ def test_ssp_import_turns_a_connection_written_from_input_to_output(tmp_path, re
 
 def test_ssp_import_without_formation_or_step(tmp_path, caplog):
     path = hand_made_ssp(tmp_path / "bare.ssp", formation=False)
-    assert load_ssp(path).formation is None
+    assert formation_of(load_ssp(path)) is None
     text = (tmp_path / "bare.ssp")
     with zipfile.ZipFile(text) as z:
         ssd = z.read("SystemStructure.ssd").decode()
@@ -305,7 +306,7 @@ def test_a_good_network_file_loads(tmp_path):
     net = load_toml(path)
     assert net.name == "n" and list(net.blocks) == ["p", "c"]
     assert net.blocks["c"].parameters == {"k1": 0.5}
-    assert net.experiment.stop == 1.0 and net.formation is None
+    assert net.experiment.stop == 1.0 and formation_of(net) is None
     assert net.source == path
 
 
@@ -339,7 +340,7 @@ def test_a_formation_of_existing_instances_loads(tmp_path):
     path = tmp_path / "form.toml"
     path.write_text(GOOD + '[formation]\nreference = "c"\nleader = "p"\n'
                     'followers = { c = "p" }\n', encoding="utf-8")
-    f = load_toml(path).formation
+    f = formation_of(load_toml(path))
     assert (f.reference, f.leader, f.followers) == ("c", "p", {"c": "p"})
 
 
@@ -363,14 +364,14 @@ def test_duplicate_block_names_and_copies():
     twin = net.copy()
     assert_same_network(twin, net)
     twin.blocks["i"].parameters["x0"] = 5.0
-    twin.formation.followers["z"] = "i"
+    formation_of(twin).followers["z"] = "i"
     twin.experiment.stop = 9.0
     twin.connect("j.x", "i_ctrl.y")
     assert net.blocks["i"].parameters["x0"] == 1.0 / 3.0
-    assert "z" not in net.formation.followers and net.experiment.stop == 2.0
+    assert "z" not in formation_of(net).followers and net.experiment.stop == 2.0
     assert len(net.connections) == 3
-    net.formation = None
-    assert net.copy().formation is None
+    set_formation(net, None)
+    assert formation_of(net.copy()) is None
 
 
 # -- the schedule as `info` prints it, and the wiring refusals of a network ---------------
@@ -537,12 +538,12 @@ def test_every_follower_of_a_formation_is_checked_not_only_the_last():
     net = Network(name="f")
     net.add("p", "WmrPlant")
     net.add("c", "Sbsmc")
-    net.formation = Formation("zz", "p", {"q": "p", "c": "p"})
+    set_formation(net, Formation("zz", "p", {"q": "p", "c": "p"}))
     with pytest.raises(NetworkError, match="reference 'zz' is not an instance"):
-        net.check_formation()
-    net.formation = Formation("c", "p", {"q": "p", "c": "p"})
+        net.check_annotations()
+    set_formation(net, Formation("c", "p", {"q": "p", "c": "p"}))
     with pytest.raises(NetworkError, match="follower 'q' is not an instance"):
-        net.check_formation()
+        net.check_annotations()
 
 
 def test_a_copy_keeps_the_folder_and_a_loaded_file_knows_its_folder(tmp_path):
@@ -940,7 +941,7 @@ def test_the_formation_annotation_is_found_after_annotations_of_other_tools(tmp_
                        _sub('<ssd:Annotations><ssc:Annotation type="org.formation-cosim">',
                             f'<ssd:Annotations>{other}<ssc:Annotation '
                             'type="org.formation-cosim">'))
-    f = load_ssp(path).formation
+    f = formation_of(load_ssp(path))
     assert (f.reference, f.leader, f.followers) == ("c", "p", {"q": "p"})
 
 
@@ -1037,13 +1038,14 @@ def test_the_ssd_of_a_formation_with_dotted_names_reads_back_field_by_field(tmp_
     # the annotation other tools skip: pinned element by element and read back
     import xml.etree.ElementTree as ET
     from orchestrator.networks.ssp import NS, export_ssp
+    FC = FORMATION.ssp_namespace[1]
     net = _typed_pair(tmp_path / "f", typed_lib, names={"x": "pos.x", "u_r": "cmd.u.r"})
     renamed = {"x": "pos.x", "u_r": "cmd.u.r"}
     wires = [(c.src, c.dst) for c in net.connections]
     net.connections = []
     for ends in wires:
         net.connect(*(f"{i}.{renamed.get(v, v)}" for i, v in (e.split(".") for e in ends)))
-    net.formation = Formation("A", "A", {"B": "A"})
+    set_formation(net, Formation("A", "A", {"B": "A"}))
     net.blocks["B"].parameters["flag"] = False            # a Boolean written false
     out = export_ssp(net, tmp_path / "f.ssp")
     with zipfile.ZipFile(out) as z:
@@ -1058,9 +1060,9 @@ def test_the_ssd_of_a_formation_with_dotted_names_reads_back_field_by_field(tmp_
     assert [a.attrib for a in anns] == [{"type": "org.formation-cosim"}]
     f = anns[0].findall("*")
     assert [(e.tag, e.attrib) for e in f] == [
-        (f"{{{NS['fc']}}}Formation", {"reference": "A", "leader": "A"})]
+        (f"{{{FC}}}Formation", {"reference": "A", "leader": "A"})]
     assert [(e.tag, e.attrib) for e in f[0]] == [
-        (f"{{{NS['fc']}}}Follower", {"name": "B", "leader": "A"})]
+        (f"{{{FC}}}Follower", {"name": "B", "leader": "A"})]
     back = load_ssp(out)
     for name in net.blocks:
         back.blocks[name].fmu = net.blocks[name].fmu

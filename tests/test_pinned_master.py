@@ -12,7 +12,8 @@ import pytest
 from orchestrator.errors import NetworkError, RunInterrupted, SimulationError
 from orchestrator.networks.network import Network
 from orchestrator.running import master as master_mod
-from orchestrator.running.master import DIVERGENCE_BOUND, RunOptions, simulate
+from orchestrator.formation.roles import DIVERGENCE_BOUND, Formation, set_formation
+from orchestrator.running.master import RunOptions, simulate
 from orchestrator.running.observers import CHUNK_ROWS, Observer
 
 from conftest import warn_on_every_call, wrap_units
@@ -268,11 +269,18 @@ def test_a_bound_stops_the_run_at_the_row_past_it_or_is_flagged(blocks):
     assert r.warnings == ["f.y = 1 is past its bound 0.9 at t = 0.5 s (step k = 5)"]
 
 
+def formation_clock(blocks, **params):
+    """The clock network as a formation: ``f`` follows ``c``."""
+    net = clock_net(blocks, **params)
+    set_formation(net, Formation("c", "c", {"f": "c"}))
+    return net
+
+
 def test_a_bound_on_an_e_L_says_the_follower_diverged(blocks):
     with pytest.raises(SimulationError, match=r"^f\.e_L = 0\.7 is past its bound 0\.65 at "
                                               r"t = 0\.7 s \(step k = 7\): the follower has "
                                               r"diverged; the run was stopped there"):
-        simulate(clock_net(blocks), backend="inprocess", limits={"f.e_L": 0.65})
+        simulate(formation_clock(blocks), backend="inprocess", limits={"f.e_L": 0.65})
 
 
 def test_a_nan_and_a_bound_on_one_row_report_the_nan(blocks):
@@ -298,11 +306,12 @@ def test_a_bound_passed_then_a_failure_in_the_same_chunk_says_both(blocks):
 
 def test_a_rising_guard_counter_stops_the_run_naming_the_block_and_time(blocks):
     with pytest.raises(SimulationError) as e:
-        simulate(clock_net(blocks, bad_at=0.4, mode=5), backend="inprocess")
+        simulate(formation_clock(blocks, bad_at=0.4, mode=5), backend="inprocess")
     assert str(e.value) == (
         "c: |b| < b_min at t = 0.5 s (step k = 5): the b = 0 singularity guard lifted b; "
         "the run was stopped there (pass --on-limit flag to continue)")
-    r = simulate(clock_net(blocks, bad_at=0.4, mode=5), backend="inprocess", on_limit="flag")
+    r = simulate(formation_clock(blocks, bad_at=0.4, mode=5), backend="inprocess",
+                 on_limit="flag")
     assert r.warnings == ["c: |b| < b_min at t = 0.5 s (step k = 5): the b = 0 "
                           "singularity guard lifted b"]
 
@@ -315,16 +324,16 @@ def test_a_limit_on_a_column_the_network_has_not_is_refused(blocks):
 
 
 def test_each_follower_of_a_formation_is_bound_by_the_divergence_bound():
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     net = preset("kinematic", "sbsmc")
     net.experiment.stop = 0.1
     m = master_mod.Master(net, RunOptions(backend="inprocess"))
     m.run()
-    bounds = {c: (b, meaning) for c, b, meaning in m.limits.bounds}
+    bounds = {b.column: (b.bound, b.meaning) for b in m.limits.bounds}
     assert bounds == {f"{f}_ctrl.e_L": (DIVERGENCE_BOUND, "the follower has diverged")
                       for f in ("j", "k", "l")}
     assert DIVERGENCE_BOUND == 10.0
-    assert [c for c, _ in m.limits.counters] == [f"{r}_ctrl.guard_hits" for r in "ijkl"]
+    assert [c.column for c in m.limits.counters] == [f"{r}_ctrl.guard_hits" for r in "ijkl"]
     assert m.limits.stop is True
 
 
@@ -364,7 +373,7 @@ def test_each_good_option_is_taken(field, value):
     RunOptions(**{field: value}).check()
 
 
-def test_simulate_passes_each_argument_to_its_option(monkeypatch):
+def test_simulate_takes_each_option_by_name_and_nothing_positionally(monkeypatch):
     got = []
 
     class Capture:
@@ -376,19 +385,29 @@ def test_simulate_passes_each_argument_to_its_option(monkeypatch):
 
     monkeypatch.setattr(master_mod, "Master", Capture)
     progress = print
-    assert simulate("net", "inprocess", "dir", "iterate", progress, 2.5, "jacobi",
-                    {"a.b": 1.0}, "flag") == "ran"
+    assert simulate("net", backend="inprocess", fmu_dir="dir", algebraic_loops="iterate",
+                    progress=progress, step_timeout=2.5, stepping="jacobi",
+                    limits={"a.b": 1.0}, on_limit="flag") == "ran"
     o = got[0]
     assert (o.backend, o.fmu_dir, o.algebraic_loops, o.progress, o.step_timeout,
             o.stepping, o.limits, o.on_limit) == ("inprocess", "dir", "iterate", progress,
                                                   2.5, "jacobi", {"a.b": 1.0}, "flag")
     assert o.keep_rows is True and o.isolate is False and o.observers == []
-    assert RunOptions() == RunOptions("fmu", None, "refuse", "zero-delay", None, {},
-                                      "stop", None, [], True, False)
+    with pytest.raises(TypeError):
+        simulate("net", "inprocess")                  # an option by position: refused
+    with pytest.raises(TypeError):
+        RunOptions("fmu")
+    assert RunOptions() == RunOptions(backend="fmu", fmu_dir=None, algebraic_loops="refuse",
+                                      stepping="zero-delay", step_timeout=None, limits={},
+                                      on_limit="stop", progress=None, observers=[],
+                                      keep_rows=True, isolate=False)
     mine = RunOptions(backend="inprocess")
-    assert simulate("net", options=mine) == "ran" and got[1] is mine
+    assert simulate("net", mine) == "ran" and got[1] is mine
+    assert simulate("net", options=mine) == "ran" and got[2] is mine
+    with pytest.raises(TypeError, match="not both"):
+        simulate("net", mine, backend="fmu")
     simulate("net")
-    assert got[2].limits == {} and got[2].backend == "fmu"
+    assert got[3].limits == {} and got[3].backend == "fmu"
 
 
 # -- the edges of the loop ---------------------------------------------------------------
@@ -619,9 +638,9 @@ def test_the_options_reach_the_units_and_their_interfaces(blocks, monkeypatch, t
         seen.setdefault("make", []).append(a[2:4] + a[5:])
         return real_make(*a)
 
-    def itfs(net, fmu_dir, cache, backend):
+    def itfs(net, *, fmu_dir, cache, backend):
         seen["itfs"] = (fmu_dir, backend)
-        return real_itfs(net, fmu_dir, cache, backend)
+        return real_itfs(net, fmu_dir=fmu_dir, cache=cache, backend=backend)
     monkeypatch.setattr(master_mod, "make_unit", make)
     monkeypatch.setattr(master_mod, "interfaces_of", itfs)
     net = clock_net(blocks)

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from conftest import largest_prime_factor
-from orchestrator.analysis.metrics import HF_CUTOFF_HZ, chattering, formation_metrics, rms
-from orchestrator.networks.network import Formation
+from orchestrator.formation.metrics import HF_CUTOFF_HZ, chattering, formation_metrics, rms
+from orchestrator.formation.roles import Formation
 
 
 def test_rms_over_every_row():
@@ -137,7 +137,7 @@ def test_formation_metrics_of_an_empty_run():
 
 
 def test_the_spectrum_takes_the_longest_tail_of_the_window_with_small_prime_factors():
-    from orchestrator.analysis.metrics import fft_length
+    from orchestrator.formation.metrics import fft_length
     assert fft_length(200) == 200 and fft_length(97) == 97 and fft_length(1) == 1
     assert fft_length(101) == 100                       # 101 is prime
     assert fft_length(4001) == 4000                     # 4001 is prime
@@ -158,7 +158,7 @@ def test_the_spectrum_takes_the_longest_tail_of_the_window_with_small_prime_fact
 def test_band_powers_equal_those_of_the_full_spectrum(n):
     # the band sums come from the even and odd samples' half-length transforms: equal
     # to numpy's rfft of the whole window, bin for bin summed, to 1e-12
-    from orchestrator.analysis.metrics import band_powers
+    from orchestrator.formation.metrics import band_powers
     rng = np.random.default_rng(n)
     x = rng.standard_normal(n) + np.sin(0.3 * np.arange(n))
     p = np.abs(np.fft.rfft(x - x.mean())) ** 2
@@ -202,7 +202,7 @@ def test_a_window_of_no_length_has_no_rate():
 
 
 def test_metric_columns_of_a_formation():
-    from orchestrator.analysis.metrics import metric_columns
+    from orchestrator.formation.metrics import metric_columns
     assert metric_columns(Formation("ref", "i", {"j": "i", "k": "j"})) == [
         "time", "ref.x", "ref.y", "i.x", "i.y",
         "j_ctrl.e_L", "j_ctrl.e_Psi", "k_ctrl.e_L", "k_ctrl.e_Psi",
@@ -232,7 +232,7 @@ def test_leader_error_off_the_origin_and_a_robot_without_guard():
 
 
 def test_min_clearance_of_body_lines_by_hand():
-    from orchestrator.analysis.metrics import min_clearance
+    from orchestrator.formation.metrics import min_clearance
     c30, s30 = math.sqrt(3) / 2, 0.5
     table = {
         # a: look-ahead (2, 1.3) heading 30 deg, d = 2.5: the axle at (2 - 2.5c, 1.3 - 2.5s)
@@ -270,7 +270,7 @@ def test_min_clearance_of_body_lines_by_hand():
 
 
 def test_the_first_bin_above_the_cutoff_is_numpys():
-    from orchestrator.analysis.metrics import _first_above
+    from orchestrator.formation.metrics import _first_above
     for n in (3, 4, 5, 100, 101, 1000, 4001, 28000, 316000):
         for dt in (0.005, 0.01, 0.001, 0.05, 0.2):
             f = np.fft.rfftfreq(n, dt)
@@ -285,7 +285,7 @@ def test_the_first_bin_above_the_cutoff_is_numpys():
 def test_metrics_read_in_pieces_equal_those_of_whole_columns(n):
     # a run on disk is read back in pieces: every metric equal, whatever the piece size
     # (pieces that split the window's start, the spectrum's tail and its parity)
-    from orchestrator.analysis.metrics import metric_columns
+    from orchestrator.formation.metrics import metric_columns
     formation = Formation("reference", "i", {"j": "i", "k": "j"})
     rng = np.random.default_rng(n)
     cols = {c: rng.standard_normal(n) for c in metric_columns(formation)}
@@ -337,7 +337,7 @@ def test_metrics_read_in_pieces_equal_those_of_whole_columns(n):
 
 def _one_follower(n, v, dt=0.005):
     """The columns of a leader i and one follower j, zero but for j's v and the time."""
-    from orchestrator.analysis.metrics import metric_columns
+    from orchestrator.formation.metrics import metric_columns
     formation = Formation("reference", "i", {"j": "i"})
     cols = {c: np.zeros(n) for c in metric_columns(formation)}
     cols["time"] = np.arange(n) * dt

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import OutputExistsError
-from orchestrator.networks.network import Experiment, Formation, Network
+from orchestrator.networks.network import Experiment, Network
 from orchestrator.running import results as R
+from orchestrator.formation.roles import Formation, set_formation
 
 
 def a_result(**kw):
@@ -128,7 +129,7 @@ def formation_net():
     net.experiment = Experiment(0.0, 0.2, 0.1)
     for b in ("ref", "i", "i_ctrl"):
         net.add(b, "WmrPlant")
-    net.formation = Formation("ref", "i", {})
+    set_formation(net, Formation("ref", "i", {}))
     return net
 
 
@@ -170,7 +171,7 @@ def test_summary_of_an_empty_run_and_of_a_run_on_disk():
     empty = R.summary(R.RunResult(rows=np.empty((0, 2)), columns=["i.x"]), net)
     assert (empty["steps"], empty["rows"]) == (0, 0) and "rms" not in empty
     assert "metrics_missing" not in empty
-    net.formation = None
+    set_formation(net, None)
     disk = R.RunResult(rows=np.empty((0, 2)), columns=["i.x"], recorded=7,
                        reader=lambda name: np.zeros(7))
     s = R.summary(disk, net)

@@ -6,6 +6,8 @@ import pytest
 
 from blocks import BlockError, registry
 from controllers import SbsmcSat
+from orchestrator.analysis.plots import controller_colors
+from orchestrator.formation.roles import role_of
 
 GAIN = textwrap.dedent('''
     from blocks import Block, Input, Output, Param
@@ -33,7 +35,7 @@ def test_a_file_reference_names_a_checked_block_class(tmp_path):
     assert registry.is_block_ref(ref)
     cls = registry.resolve(ref)
     assert cls.__name__ == "Gain" and registry.fmu_name(ref) == "Gain"
-    assert registry.role_of(ref) == "other"
+    assert role_of(ref) == "other"
     src = registry.source_of(ref)
     assert src.module.startswith("gain_") and src.files == ((f.resolve(), f"{src.module}.py"),)
 
@@ -90,7 +92,7 @@ def test_a_file_that_fails_to_import_is_one_line(tmp_path):
 def test_every_list_of_blocks_derives_from_the_registry(monkeypatch):
     from orchestrator.analysis import paper, plots
     from orchestrator.cli import build_parser
-    from orchestrator.networks.formation import CONTROLLERS
+    from orchestrator.formation.builder import CONTROLLERS
     controllers = registry.names_with_role("controller")
     assert controllers == ["Sbsmc", "Afsbsmc", "DesaiFl", "SbsmcSat", "SuperTwisting"]
     assert CONTROLLERS == {n.lower(): n for n in controllers}
@@ -105,7 +107,7 @@ def test_every_list_of_blocks_derives_from_the_registry(monkeypatch):
 def test_adding_a_builtin_block_is_one_line(monkeypatch, tmp_path):
     from fmpy.validation import validate_fmu
     from orchestrator.cli import build_parser
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.running.master import simulate
     from fmus.build import build_block
     # the one line: a new controller (here SbsmcSat's class under another name)
@@ -113,7 +115,7 @@ def test_adding_a_builtin_block_is_one_line(monkeypatch, tmp_path):
                         registry.Entry("MyCtl", "controllers.smc:SbsmcSat", "controller"))
     assert registry.names_with_role("controller")[-1] == "MyCtl"
     assert registry.controller_keys()["myctl"] == "MyCtl"
-    assert "MyCtl" in registry.colors()
+    assert "MyCtl" in controller_colors()
     run = build_parser()._subparsers._group_actions[0].choices["run"]
     assert "myctl" in run.format_help()
     net = preset("kinematic", "myctl")

@@ -130,7 +130,7 @@ def test_ctrl_c_during_a_long_step_ends_the_run_at_once(tmp_path, faulty_fmu, fm
 
 def test_a_signal_while_the_results_are_written_waits_for_them(tmp_path, fmu_paths,
                                                               monkeypatch, caplog):
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.running import store
     from orchestrator.running.job import run_into
     real = store.OutputFolder.write_json

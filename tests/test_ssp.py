@@ -7,10 +7,11 @@ import numpy as np
 import pytest
 
 from orchestrator.errors import NetworkError
-from orchestrator.networks.formation import preset
+from orchestrator.formation.builder import preset
 from orchestrator.running.master import simulate
 from orchestrator.running.peers import run_fmpy_ssp, run_in_child
 from orchestrator.networks.ssp import NS, export_ssp, fmpy_parameter_set, load_ssp
+from orchestrator.formation.roles import formation_of
 
 STOP = 2.0
 
@@ -59,7 +60,7 @@ def test_round_trip_gives_the_same_network_and_identical_results(kinematic_ssp, 
     net, path = kinematic_ssp
     back = load_ssp(path)
     assert back.name == net.name and back.experiment == net.experiment
-    assert back.formation == net.formation
+    assert formation_of(back) == formation_of(net)
     assert list(back.blocks) == list(net.blocks)
     for name, b in net.blocks.items():
         assert back.blocks[name].parameters == b.parameters          # every bit

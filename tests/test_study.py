@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.networks.formation import preset
+from orchestrator.formation.builder import preset
 from orchestrator.studies import spec as S
 from orchestrator.studies.cli import BUILTIN_STUDIES, add_arguments, study_from_args
 from orchestrator.studies.engine import base_networks, execute
 from orchestrator.studies.table import (TableWriter, columns_for, read_journal,
                                         settling_times)
+from orchestrator.formation.roles import formation_of
 
 
 def args_of(*argv):
@@ -140,7 +141,7 @@ def test_builtin_studies_load_and_expand():
 
 
 def test_journal_cut_short_loses_only_the_cut_row(tmp_path):
-    cols = columns_for(["controller", "j.x0"], preset("kinematic").formation)
+    cols = columns_for(["controller", "j.x0"], formation_of(preset("kinematic")))
     w = TableWriter(tmp_path, cols)
     for k in range(3):
         assert w.add({"run": k, "hash": f"h{k}", "controller": "sbsmc", "j.x0": 0.1 * k,
@@ -192,7 +193,7 @@ def test_a_task_row_holds_the_summary_of_the_same_run():
         assert row[f"rms.{f}.L"] == s["rms"][f]["L"]
         assert row[f"chattering.{f}.omega.tv_per_s"] == s["chattering"][f]["omega"]["tv_per_s"]
     assert row["rms.mean.L"] == pytest.approx(np.mean([s["rms"][f]["L"] for f in "jkl"]))
-    assert set(row) >= set(columns_for([], net.formation)) - {"flags"} | {"flags"}
+    assert set(row) >= set(columns_for([], formation_of(net))) - {"flags"} | {"flags"}
 
 
 def test_a_failed_run_is_a_row_not_an_exception():

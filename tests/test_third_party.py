@@ -15,6 +15,7 @@ from conftest import run_cli, warn_on_every_call, wrap_units
 from orchestrator.errors import NetworkError, SimulationError
 from orchestrator.networks.network import Network, save_toml
 from orchestrator.running.master import simulate
+from orchestrator.formation.roles import set_formation
 from thirdparty import GUID, library, typed_fmu
 
 STEP, STOP = 0.1, 3.0
@@ -508,7 +509,7 @@ def test_11_info_of_a_network_shows_wire_types_and_the_schedule(fmu, tmp_path, c
 # 12 -----------------------------------------------------------------------------------
 def test_12_a_controller_without_the_formation_outputs_costs_no_summary(fmu, tmp_path,
                                                                         capsys, fmu_paths):
-    from orchestrator.networks.network import Formation
+    from orchestrator.formation.roles import Formation
     net = Network(name="own")
     net.experiment.stop, net.experiment.step = 1.0, 0.1
     net.add("reference", "EightTrajectory")
@@ -516,7 +517,7 @@ def test_12_a_controller_without_the_formation_outputs_costs_no_summary(fmu, tmp
     net.add("i_ctrl", str(fmu))
     net.connect("i_ctrl.x", "i.v")
     net.connect("i.x", "i_ctrl.u_r")
-    net.formation = Formation("reference", "i", {})
+    set_formation(net, Formation("reference", "i", {}))
     save_toml(net, tmp_path / "own.toml")
     code, out, err = run_cli(capsys, "run", tmp_path / "own.toml", "--out", tmp_path / "o",
                              "--quiet")
@@ -527,7 +528,7 @@ def test_12_a_controller_without_the_formation_outputs_costs_no_summary(fmu, tmp
 
 
 def test_12_a_formation_naming_a_missing_robot_is_refused_by_validate(tmp_path, capsys):
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     net = preset("kinematic")
     path = tmp_path / "w.toml"
     save_toml(net, path)

@@ -33,7 +33,7 @@ GROUPS = {
     "blocks": "blocks.*",
     "plant": "plant.*",
     "controllers": "controllers.*",
-    "metrics": "orchestrator.analysis.metrics.*",
+    "metrics": "orchestrator.formation.metrics.*",
     "network": "orchestrator.networks.network.*",
     "ssp": "orchestrator.networks.ssp.*",
     "master": "orchestrator.running.master.*",

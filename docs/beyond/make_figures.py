@@ -31,11 +31,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 from controllers.tracker import VelocityTracker  # noqa: E402
-from orchestrator.analysis.metrics import (T_SETTLE, chattering, formation_metrics,  # noqa: E402
+from orchestrator.formation.metrics import (T_SETTLE, chattering, formation_metrics,  # noqa: E402
                                           min_clearance, rms)
-from orchestrator.networks.formation_file import load_preset, obstacles_of  # noqa: E402
+from orchestrator.formation.files import load_preset, obstacles_of  # noqa: E402
 from orchestrator.running.master import simulate  # noqa: E402
 from orchestrator.running.results import RunResult, read_csv  # noqa: E402
+from orchestrator.formation.roles import formation_of  # noqa: E402
 
 PRESETS = ("kinematic", "v6", "dynamic", "dynamic-saturated", "delayed-link", "lossy-link",
            "obstacles")
@@ -55,7 +56,7 @@ DPI = 100
 
 
 def robots_of(net):
-    return [net.formation.leader, *net.formation.followers]
+    return [formation_of(net).leader, *formation_of(net).followers]
 
 
 def sources(net):
@@ -96,7 +97,7 @@ def true_errors(net, col):
     """``{follower: (e_L, e_Psi)}`` from the plants' poses (docs/math.md, section 2),
     whatever the follower's controller received over its link."""
     out = {}
-    for f, lead in net.formation.followers.items():
+    for f, lead in formation_of(net).followers.items():
         p = net.blocks[f"{f}_ctrl"].parameters
         th = col(f"{lead}.theta")
         lx = col(f"{lead}.x") - p["d_l"] * np.cos(th) - col(f"{f}.x")
@@ -176,7 +177,7 @@ def metrics(net, r):
     col = r.column
     t = col("time")
     late = t >= min(T_LATE, t[-1] / 2)
-    m = formation_metrics(col, net.formation)
+    m = formation_metrics(col, formation_of(net))
     true = true_errors(net, col)
     windows, chat = windowed_chattering(net, col)
     row = {"rms": m["rms"], "leader_rms": m["leader_rms"], "chattering": m["chattering"],
@@ -206,7 +207,7 @@ def metrics(net, r):
                       "balance_J": float(np.max(np.abs(col(f"{q}.energy") - col(f"{q}.energy")[0]
                                                        - col(f"{q}.work") + col(f"{q}.loss"))))}
         row["dynamics"] = dyn
-    links = [q for q in net.formation.followers if f"{q}_link.lost" in r.columns]
+    links = [q for q in formation_of(net).followers if f"{q}_link.lost" in r.columns]
     if links:
         row["lost_share"] = {q: float(col(f"{q}_link.lost")[-1]) / len(t) for q in links}
     obstacles = obstacles_of(net)
@@ -251,7 +252,7 @@ def figure(name, net, r, base, fig_dir):
     lw = 0.5 if "lossy" in name else 0.8
     base_err = true_errors(net, base.column) if base is not None else None
     for ax, n, e, unit in ((axes[1], 0, "e_L", "m"), (axes[2], 1, "e_Psi", "rad")):
-        for c, f in zip(COLORS[1:], net.formation.followers):
+        for c, f in zip(COLORS[1:], formation_of(net).followers):
             ax.plot(t, true[f][n], color=c, lw=lw, alpha=0.85, label=f)
             if base_err is not None:
                 ax.plot(base.column("time"), base_err[f][n], color="k", lw=0.6, ls=(0, (4, 2)),

@@ -26,7 +26,9 @@ from typing import Dict, List, Optional, Sequence
 import numpy as np
 
 from ..errors import NetworkError, SimulationError
-from .metrics import T_SETTLE, chattering, rms
+from ..formation.metrics import T_SETTLE, chattering, rms
+from ..formation.roles import formation_of, role_of
+from .plots import controller_colors
 
 __all__ = ["run_compare", "compare_metrics", "prebuild", "compare_markdown", "default_controllers",
            "SCENARIOS", "SETTLE_L", "SETTLE_PSI"]
@@ -83,7 +85,7 @@ def compare_metrics(column, followers: Sequence[str], t_settle: float = T_SETTLE
 def _one_run(task) -> dict:
     """Worker: one controller in one scenario through FMUs."""
     label, ref, scenario, stop, step, t_settle = task
-    from ..networks.formation import preset
+    from ..formation.builder import preset
     from ..running.master import simulate
     net = preset(scenario, ref)
     net.experiment.stop, net.experiment.step = stop, step
@@ -97,7 +99,7 @@ def _one_run(task) -> dict:
            "reason": reason, "wall_s": round(time.perf_counter() - started, 3)}
     if result is not None and len(result.rows) > 1:
         run["rows"] = int(len(result.rows))
-        run["metrics"] = compare_metrics(result.column, list(net.formation.followers),
+        run["metrics"] = compare_metrics(result.column, list(formation_of(net).followers),
                                          t_settle)
     else:
         run["rows"], run["metrics"] = 0, None
@@ -114,7 +116,7 @@ def _labels(controllers: Sequence[str]) -> Dict[str, str]:
             label = (registry.fmu_name(ref) if registry.is_block_ref(ref)
                      else Path(ref).stem)
             if registry.is_block_ref(ref):
-                role = registry.role_of(ref)
+                role = role_of(ref)
                 if role != "controller":
                     raise BlockError(f"{text}: its ports are those of a {role}, not of a "
                                      "formation controller (docs/blocks.md)")
@@ -142,7 +144,7 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
                 step: float = 0.005, t_settle: float = T_SETTLE, jobs: Optional[int] = None,
                 force: bool = False, fmt: str = "png", quiet: bool = False) -> dict:
     """Run every controller in every scenario and write the comparison into ``out``."""
-    from ..networks.formation import PRESETS
+    from ..formation.builder import PRESETS
     from ..running.results import prepare_out_dir, write_summary
     started = time.perf_counter()
     labels = _labels(list(controllers) if controllers else default_controllers())
@@ -229,7 +231,7 @@ def _tradeoff_figure(runs: List[dict], path: Path) -> Path:
     import matplotlib.pyplot as plt
     from blocks import registry
     labels = list(dict.fromkeys(r["controller"] for r in runs))
-    colors = registry.colors(labels)
+    colors = controller_colors(labels)
     markers = {"kinematic": "o", "disturbed": "s", "disturbed-as-printed": "^"}
     fig, ax = plt.subplots(figsize=(7.5, 5.5))
     for r in runs:

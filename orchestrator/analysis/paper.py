@@ -31,7 +31,7 @@ import numpy as np
 from blocks import registry as _registry
 
 from ..errors import OrchestratorError, RunInterrupted, SimulationError
-from .metrics import T_SETTLE
+from ..formation.metrics import T_SETTLE
 
 __all__ = ["run_paper", "tables_markdown", "PAPER_TABLES", "SCENARIOS", "CONTROLLER_RUNS",
            "RECORD_EVERY", "figure_columns", "worker_count"]
@@ -102,7 +102,7 @@ def _progress_for(index: int):
 def _one_run(task: dict) -> dict:
     """Worker: one scenario x controller; writes its run folder and returns the
     summary and the columns the figures need (every row)."""
-    from ..networks.formation import preset
+    from ..formation.builder import preset
     from ..running.master import simulate
     from ..running.results import summary, write_csv, write_summary
     from .plots import formation_info, formation_json, FORMATION_FILE

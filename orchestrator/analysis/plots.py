@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
 from ..errors import OrchestratorError  # noqa: E402
+from ..formation.roles import formation_of  # noqa: E402
 
 __all__ = ["RunData", "load_run", "formation_info", "formation_json", "write_formation", "robot_colors",
            "controller_colors", "draw_formation", "glyph", "formation_figure",
@@ -126,7 +127,7 @@ class RunData:
 def formation_info(net) -> Optional[dict]:
     """What the figures need to know about ``net``'s formation (``None`` without one):
     the tree, each robot's controller instance and block, and ``d`` [m]."""
-    f = net.formation
+    f = formation_of(net)
     if f is None:
         return None
     robots = [f.leader, *f.followers]
@@ -204,11 +205,28 @@ def robot_colors(robots: Sequence[str], leader: Optional[str] = None) -> Dict[st
     return out
 
 
-def controller_colors(names: Sequence[str]) -> Dict[str, str]:
-    """A colour per controller block, from the registry (SBSMC black, AFSBSMC red as in
-    the paper; a built-in keeps its colour in every figure), then any other name."""
+#: Controller colours: the paper's two as in its figures, then one per further controller.
+_PAPER_COLORS = {"Sbsmc": "black", "Afsbsmc": "tab:red"}
+_PALETTE = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
+            "tab:cyan", "tab:gray")
+
+
+def controller_colors(names: Optional[Sequence[str]] = None) -> Dict[str, str]:
+    """A plot colour per controller name: the paper's two as in its figures (SBSMC
+    black, AFSBSMC red), the other built-ins from a fixed palette in registry order,
+    then the user blocks in ``names``; a built-in keeps its colour in every figure.
+    Without ``names``: every built-in controller's."""
     from blocks import registry
-    return registry.colors(list(names))
+    ordered = registry.names_with_role("controller")
+    ordered += [n for n in (names or []) if n not in ordered]
+    out, k = {}, 0
+    for n in ordered:
+        if n in _PAPER_COLORS:
+            out[n] = _PAPER_COLORS[n]
+        else:
+            out[n] = _PALETTE[k % len(_PALETTE)]
+            k += 1
+    return out if names is None else {n: out[n] for n in names}
 
 
 def run_colors(runs: Sequence[RunData]) -> List[str]:

@@ -16,17 +16,23 @@ connections ``from = "i_ctrl.v"`` -> ``to = "i.v"``, and the experiment. Example
     from = "i_ctrl.v"
     to = "i.v"
 
-An optional ``[formation]`` table (``reference``, ``leader``, ``followers = {j = "i"}``)
-tells the metrics which instances are robots.
+A network may carry *annotations*: tables of a layer above the core (the formation
+layer's ``[formation]``, ``orchestrator.formation.roles``), as SSP systems carry
+``ssc:Annotation`` elements. The core keeps each one as an opaque value under its
+name in ``Network.annotations``, and reads, checks, copies and writes it through the
+layer's ``Annotation`` (registered with ``register_annotation``); a network without
+annotations runs through exactly the same code.
 """
 from __future__ import annotations
 
+import copy
+import importlib
 import math
 import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -36,7 +42,8 @@ import tomli_w
 
 from ..errors import NetworkError
 
-__all__ = ["BlockSpec", "Connection", "Experiment", "Formation", "Network", "load_toml",
+__all__ = ["BlockSpec", "Connection", "Experiment", "Network", "Annotation",
+           "register_annotation", "annotation_kind", "annotation_names", "load_toml",
            "save_toml", "split_ref"]
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -112,11 +119,85 @@ class Experiment:
         return n
 
 
-@dataclass
-class Formation:
-    reference: str = "reference"
-    leader: str = "i"
-    followers: Dict[str, str] = field(default_factory=dict)   # follower -> its leader
+class Annotation:
+    """A table that a layer above the core adds to networks, and what the core may
+    ask of it. The core never looks inside the value; it calls these methods:
+
+    * ``from_table(table, where)``: the value of a TOML table (``NetworkError`` on a
+      bad one); ``to_table(value)``: the table back;
+    * ``check(net, value)``: the value against the network's instances;
+    * ``to_ssp(parent, value, q)`` / ``from_ssp(element, where, q)``: the content of
+      its ``ssc:Annotation`` (``ssp_type``) in an SSD, ``q("fc:Formation")`` making a
+      qualified tag in the namespace ``ssp_namespace = (prefix, uri)``;
+    * the run's hooks, each optional (the defaults do nothing): ``watch(net, value,
+      columns)``: bounds and counters (``orchestrator.running.observers.Bound``,
+      ``Counter``) the master adds to the user's ``--limit`` bounds, and
+      ``describe(value, column)``: what a column past a bound means, for any bound;
+      ``kept_columns(value)``: the columns its summary part reads (a run recorded to
+      disk keeps them); ``summary(value, result, t_settle, rows)``: its part of
+      ``summary.json`` (``t_settle`` as the caller gave it, None for the layer's
+      default; ``rows`` recorded).
+    """
+
+    name: str = ""
+    ssp_type: str = ""
+    ssp_namespace: Tuple[str, str] = ("", "")
+
+    def from_table(self, table, where: str):
+        raise NotImplementedError
+
+    def to_table(self, value) -> dict:
+        raise NotImplementedError
+
+    def check(self, net: "Network", value) -> None:
+        pass
+
+    def to_ssp(self, parent, value, q) -> None:
+        raise NotImplementedError
+
+    def from_ssp(self, element, where: str, q):
+        raise NotImplementedError
+
+    def watch(self, net: "Network", value, columns: Sequence[str]) -> tuple:
+        return [], []
+
+    def describe(self, value, column: str) -> Optional[Tuple[str, str]]:
+        return None
+
+    def kept_columns(self, value) -> List[str]:
+        return []
+
+    def summary(self, value, result, t_settle: Optional[float], rows: int) -> dict:
+        return {}
+
+
+#: The annotations of the layers the project ships, as data: table name ->
+#: ``"module:attribute"`` of its ``Annotation``, imported when a network first uses
+#: that name (as ``blocks.registry`` names its built-in blocks), so that the core
+#: imports nothing of those layers. Other layers call ``register_annotation``.
+SHIPPED_ANNOTATIONS: Dict[str, str] = {
+    "formation": "orchestrator.formation.roles:FORMATION",
+}
+
+_ANNOTATIONS: Dict[str, Annotation] = {}
+
+
+def register_annotation(kind: Annotation) -> Annotation:
+    """Make ``kind.name`` a table that networks may carry."""
+    _ANNOTATIONS[kind.name] = kind
+    return kind
+
+
+def annotation_names() -> List[str]:
+    return sorted(set(_ANNOTATIONS) | set(SHIPPED_ANNOTATIONS))
+
+
+def annotation_kind(name: str) -> Annotation:
+    """The ``Annotation`` of the table ``name``; ``KeyError`` for an unknown one."""
+    if name not in _ANNOTATIONS:
+        module, _, attr = SHIPPED_ANNOTATIONS[name].partition(":")
+        register_annotation(getattr(importlib.import_module(module), attr))
+    return _ANNOTATIONS[name]
 
 
 @dataclass
@@ -124,7 +205,8 @@ class Network:
     blocks: Dict[str, BlockSpec] = field(default_factory=dict)
     connections: List[Connection] = field(default_factory=list)
     experiment: Experiment = field(default_factory=Experiment)
-    formation: Optional[Formation] = None
+    #: the annotations of layers above the core, by table name (see ``Annotation``)
+    annotations: Dict[str, object] = field(default_factory=dict)
     name: str = "network"
     #: the folder relative FMU paths are resolved against (the network file's)
     base: Optional[Path] = None
@@ -158,28 +240,18 @@ class Network:
                 raise NetworkError(f"{where}: input {c.dst} has two sources, {seen[c.dst]} "
                                    f"and {c.src}; an input takes exactly one wire")
             seen[c.dst] = c.src
-        self.check_formation()
+        self.check_annotations()
 
-    def check_formation(self) -> None:
-        """A ``[formation]`` names existing instances only."""
-        f = self.formation
-        if f is None:
-            return
-        named = [("reference", f.reference), ("leader", f.leader)]
-        for follower, leader in f.followers.items():
-            named += [("follower", follower), (f"leader of {follower}", leader)]
-        for role, inst in named:
-            if inst not in self.blocks:
-                raise NetworkError(f"[formation]: {role} {inst!r} is not an instance of the "
-                                   f"network; the instances are {', '.join(self.blocks)}")
+    def check_annotations(self) -> None:
+        """Each annotation against the network (``Annotation.check``)."""
+        for name, value in self.annotations.items():
+            annotation_kind(name).check(self, value)
 
     def copy(self) -> "Network":
         return Network(
             {k: BlockSpec(b.name, b.fmu, dict(b.parameters)) for k, b in self.blocks.items()},
             list(self.connections), Experiment(**vars(self.experiment)),
-            None if self.formation is None else Formation(
-                self.formation.reference, self.formation.leader,
-                dict(self.formation.followers)), self.name, self.base)
+            copy.deepcopy(self.annotations), self.name, self.base)
 
     # -- TOML ------------------------------------------------------------------------
     def to_dict(self) -> dict:
@@ -187,17 +259,15 @@ class Network:
              "blocks": {k: {"fmu": b.fmu, "parameters": dict(b.parameters)}
                         for k, b in self.blocks.items()},
              "connections": [{"from": c.src, "to": c.dst} for c in self.connections]}
-        if self.formation is not None:
-            d["formation"] = {"reference": self.formation.reference,
-                              "leader": self.formation.leader,
-                              "followers": dict(self.formation.followers)}
+        for name, value in self.annotations.items():
+            d[name] = annotation_kind(name).to_table(value)
         return d
 
     @classmethod
     def from_dict(cls, data: dict, where: str = "network") -> "Network":
         if not isinstance(data, dict):
             raise NetworkError(f"{where}: expected a table at the top level")
-        known = {"name", "experiment", "blocks", "connections", "formation"}
+        known = {"name", "experiment", "blocks", "connections", *annotation_names()}
         extra = set(data) - known
         if extra:
             raise NetworkError(f"{where}: unknown key {sorted(extra)[0]!r}; the keys are "
@@ -228,16 +298,9 @@ class Network:
             if not isinstance(c, dict) or set(c) != {"from", "to"}:
                 raise NetworkError(f"{where}: connection {n} needs exactly from and to")
             net.connect(c["from"], c["to"])
-        form = data.get("formation")
-        if form is not None:
-            if not isinstance(form, dict) or set(form) - {"reference", "leader", "followers"}:
-                raise NetworkError(f"{where}: [formation] takes reference, leader, followers")
-            followers = form.get("followers", {})
-            if not isinstance(followers, dict) or not all(
-                    isinstance(v, str) for v in followers.values()):
-                raise NetworkError(f"{where}: formation.followers maps follower to leader names")
-            net.formation = Formation(str(form.get("reference", "reference")),
-                                      str(form.get("leader", "i")), dict(followers))
+        for name in data:
+            if name in known - {"name", "experiment", "blocks", "connections"}:
+                net.annotations[name] = annotation_kind(name).from_table(data[name], where)
         net.check_structure()
         return net
 

@@ -10,8 +10,10 @@ What we write is the standard form, read by libcosim and by fmpy's ``simulate_ss
 * parameters inline, one ``ssv:ParameterSet`` per component, with names relative to the
   component (``d``, not ``i.d``), as the standard and libcosim read them;
 * the step as an ``osp:FixedStepAlgorithm`` annotation of ``ssd:DefaultExperiment``;
-* the formation (which instances are the reference, the leader and the followers) as a
-  ``org.formation-cosim`` annotation of the system, which other tools ignore.
+* each annotation of the network (``Network.annotations``; the formation layer's
+  ``[formation]``) as an ``ssc:Annotation`` of the system in its layer's type and
+  namespace, which other tools ignore; the layer's ``Annotation`` writes and reads
+  its content.
 
 fmpy applies a parameter only when its name carries the component's name as a prefix,
 and it matches that prefix without a dot boundary (component ``i`` would take
@@ -39,7 +41,8 @@ from typing import Dict, List, Optional, Tuple
 from ..errors import NetworkError, OutputExistsError
 from ..fmi.archive import (SSP_MEMBER_SEP, ArchiveReader, check_members, open_archive,
                            outside_archive, split_member)
-from .network import Experiment, Formation, Network
+from ..running.checks import check_network
+from .network import Experiment, Network, annotation_kind, annotation_names
 
 __all__ = ["export_ssp", "load_ssp", "fmpy_parameter_set", "NS", "SSP_MEMBER_SEP",
            "split_member"]
@@ -51,10 +54,8 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
-    "fc": "urn:formation-cosim:ssp:1",
 }
 OSP_TYPE = "com.opensimulationplatform"
-FC_TYPE = "org.formation-cosim"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 SSD_NAME = "SystemStructure.ssd"
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
@@ -63,9 +64,18 @@ for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 
 
-def _q(tag: str) -> str:
+def _q(tag: str, ns: Dict[str, str] = NS) -> str:
     prefix, local = tag.split(":")
-    return f"{{{NS[prefix]}}}{local}"
+    return f"{{{ns[prefix]}}}{local}"
+
+
+def _annotation_ns(kind) -> Dict[str, str]:
+    """The namespaces an annotation's content may use: its own besides SSP's."""
+    prefix, uri = kind.ssp_namespace
+    if not prefix:
+        return NS
+    ET.register_namespace(prefix, uri)
+    return {**NS, prefix: uri}
 
 
 def _num(x: float) -> str:
@@ -82,7 +92,6 @@ def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
     once, names, types, causality, parameters, algebraic loops), so an archive that
     would not run is never written. The file appears complete or not at all.
     """
-    from ..running.checks import check_network
     out = Path(out)
     if out.suffix.lower() != ".ssp":
         raise NetworkError(f"{out}: an SSP file must end in .ssp")
@@ -189,14 +198,13 @@ def _ssd_tree(net: Network, sched, members) -> ET.Element:
             ET.SubElement(cons, _q("ssd:Connection"), {
                 "startElement": si, "startConnector": sv,
                 "endElement": di, "endConnector": dv})
-    if net.formation is not None:
-        ann = ET.SubElement(ET.SubElement(system, _q("ssd:Annotations")),
-                            _q("ssc:Annotation"), {"type": FC_TYPE})
-        f = ET.SubElement(ann, _q("fc:Formation"),
-                          {"reference": net.formation.reference,
-                           "leader": net.formation.leader})
-        for follower, leader in net.formation.followers.items():
-            ET.SubElement(f, _q("fc:Follower"), {"name": follower, "leader": leader})
+    if net.annotations:
+        anns = ET.SubElement(system, _q("ssd:Annotations"))
+        for name, value in net.annotations.items():
+            kind = annotation_kind(name)
+            ns = _annotation_ns(kind)
+            ann = ET.SubElement(anns, _q("ssc:Annotation"), {"type": kind.ssp_type})
+            kind.to_ssp(ann, value, lambda tag: _q(tag, ns))
     if enums:
         defs = ET.SubElement(root, _q("ssd:Enumerations"))
         for ename, items in enums.items():
@@ -221,7 +229,8 @@ def _check_member_name(member: str, where: str) -> str:
     return str(PurePosixPath(member.replace("\\", "/")))
 
 
-def _attr(el: ET.Element, key: str, where: str) -> str:
+def attribute(el: ET.Element, key: str, where: str) -> str:
+    """The attribute ``key`` of ``el``, refused when absent or blank."""
     value = el.get(key)
     if value is None or not value.strip():
         raise NetworkError(f"{where}: <{_local(el.tag)}> needs the attribute {key!r}")
@@ -270,13 +279,13 @@ def _load_ssd(path: Path, reader: ArchiveReader, members) -> Network:
         if el.tag != _q("ssd:Component"):
             raise NetworkError(f"{where}: <ssd:{tag}> inside ssd:Elements is not supported; "
                                "flatten nested systems into one system of FMU components")
-        name = _attr(el, "name", where)
+        name = attribute(el, "name", where)
         cwhere = f"{where}: component {name!r}"
         typ = el.get("type", FMU_TYPE)
         if typ != FMU_TYPE:
             raise NetworkError(f"{cwhere}: type {typ!r} is not supported; only FMUs "
                                f"({FMU_TYPE})")
-        source = _check_member_name(_attr(el, "source", cwhere), cwhere)
+        source = _check_member_name(attribute(el, "source", cwhere), cwhere)
         if source not in members:
             raise NetworkError(f"{cwhere}: source {source!r} is not in the archive")
         params = _parameters(el, name, cwhere, path, reader)
@@ -288,7 +297,7 @@ def _load_ssd(path: Path, reader: ArchiveReader, members) -> Network:
         ends = []
         for side in ("start", "end"):
             element = c.get(f"{side}Element")
-            connector = _attr(c, f"{side}Connector", cw)
+            connector = attribute(c, f"{side}Connector", cw)
             if element is None:
                 raise NetworkError(f"{cw}: connections to the system's own connectors are "
                                    "not supported; connect components directly")
@@ -306,7 +315,7 @@ def _load_ssd(path: Path, reader: ArchiveReader, members) -> Network:
         if declared[ends[0].split(".")[0]].get(ends[0].split(".", 1)[1]) == "input":
             ends.reverse()
         net.connect(*ends)
-    net.formation = _formation(system, where)
+    net.annotations = _annotations(system, where)
     net.experiment = _experiment(root, where)
     net.check_structure()
     net.source = path
@@ -329,7 +338,7 @@ def _parameters(el: ET.Element, comp: str, where: str, archive: Path,
         prefix = b.get("prefix", "")
         for s in sets:
             for p in s.findall("ssv:Parameters/ssv:Parameter", NS):
-                pname = prefix + _attr(p, "name", where)
+                pname = prefix + attribute(p, "name", where)
                 if pname.startswith(comp + "."):   # fmpy's form: "i.d"
                     pname = pname[len(comp) + 1:]
                 pw = f"{where}: parameter {pname!r}"
@@ -338,7 +347,7 @@ def _parameters(el: ET.Element, comp: str, where: str, archive: Path,
                     v = p.find(f"ssv:{typ}", NS)
                     if v is None:
                         continue
-                    text = v.get("value") if typ == "String" else _attr(v, "value", pw)
+                    text = v.get("value") if typ == "String" else attribute(v, "value", pw)
                     if text is None:
                         raise NetworkError(f"{pw}: <ssv:String> needs the attribute 'value'")
                     if typ == "Boolean":
@@ -362,17 +371,16 @@ def _parameters(el: ET.Element, comp: str, where: str, archive: Path,
     return out
 
 
-def _formation(system: ET.Element, where: str) -> Optional[Formation]:
+def _annotations(system: ET.Element, where: str) -> Dict[str, object]:
+    """The system's annotations of a known layer; the others (other tools') are left."""
+    kinds = {k.ssp_type: k for k in map(annotation_kind, annotation_names())}
+    out: Dict[str, object] = {}
     for ann in system.findall("ssd:Annotations/ssc:Annotation", NS):
-        if ann.get("type") != FC_TYPE:
-            continue
-        f = ann.find("fc:Formation", NS)
-        if f is None:
-            raise NetworkError(f"{where}: annotation {FC_TYPE} without <fc:Formation>")
-        followers = {_attr(x, "name", where): _attr(x, "leader", where)
-                     for x in f.findall("fc:Follower", NS)}
-        return Formation(_attr(f, "reference", where), _attr(f, "leader", where), followers)
-    return None
+        kind = kinds.get(ann.get("type"))
+        if kind is not None and kind.name not in out:
+            ns = _annotation_ns(kind)
+            out[kind.name] = kind.from_ssp(ann, where, lambda tag: _q(tag, ns))
+    return out
 
 
 def _experiment(root: ET.Element, where: str) -> Experiment:
@@ -388,7 +396,7 @@ def _experiment(root: ET.Element, where: str) -> Experiment:
             if ann.get("type") == OSP_TYPE:
                 algo = ann.find("osp:Algorithm/osp:FixedStepAlgorithm", NS)
                 if algo is not None:
-                    step = _float(_attr(algo, "baseStepSize", where),
+                    step = _float(attribute(algo, "baseStepSize", where),
                                   f"{where}: baseStepSize")
     if step is None:
         log.warning("%s: no osp:FixedStepAlgorithm step; using %s s (change it with "

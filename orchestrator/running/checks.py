@@ -44,10 +44,9 @@ def check_network(net: Network, fmu_dir: Optional[Path] = None,
     files stay available (extracted where needed) until the block ends."""
     cache = FmuCache()
     try:
-        base = getattr(net, "base", None)
-        paths = {n: resolve_fmu(b.fmu, fmu_dir, f"block {n!r}", cache, base)
+        paths = {n: resolve_fmu(b.fmu, fmu_dir, f"block {n!r}", cache, net.base)
                  for n, b in net.blocks.items()}
-        itfs = interfaces_of(net, fmu_dir, cache)
+        itfs = interfaces_of(net, fmu_dir=fmu_dir, cache=cache)
         sched = plan(net, itfs, algebraic_loops)
         if instantiate:
             first: Dict[Path, str] = {}

@@ -72,7 +72,7 @@ def network_info_lines(net: Network, fmu_dir: Optional[Path],
                        algebraic_loops: str = "refuse") -> List[str]:
     cache = FmuCache()
     try:
-        itfs = interfaces_of(net, fmu_dir, cache)
+        itfs = interfaces_of(net, fmu_dir=fmu_dir, cache=cache)
     finally:
         cache.close()
     p = plan(net, itfs, algebraic_loops)

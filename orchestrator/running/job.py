@@ -16,6 +16,7 @@ Signals that arrive while the results are written are kept until they are comple
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 from dataclasses import dataclass, field
@@ -23,11 +24,12 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from ..errors import OrchestratorError, SimulationError
-from ..analysis.metrics import T_SETTLE, metric_columns
+from ..fmi.units import fmu_logger
+from ..networks.network import annotation_kind
 from .master import RunOptions, simulate
 from .observers import Observer, RunInfo
 from .recorder import DiskRecorder
-from .results import MissingColumn, RunResult, summary
+from .results import MissingColumn, RunResult, strings_csv, summary
 from .signals import stop_signals
 from .store import MAX_ROWS, OutputFolder, check_capacity, remove_stale_temp_dirs
 
@@ -70,24 +72,26 @@ class DiskObserver(Observer):
 
 def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOptions] = None,
              output: Optional[OutputOptions] = None,
-             t_settle: float = T_SETTLE, files: Optional[Dict[str, str]] = None,
+             t_settle: Optional[float] = None, files: Optional[Dict[str, str]] = None,
              ) -> Tuple[RunResult, dict, Optional[SimulationError]]:
     """Run ``net`` into the folder ``out``; ``(result, summary, error)`` where
     ``error`` is the ``SimulationError`` of a run that failed or was stopped (its rows
     and summary are written all the same, and ``files``, name -> text, beside them).
-    Bad input raises before anything runs."""
+    ``t_settle`` goes to the summary (``results.summary``). ``options`` is not
+    changed. Bad input raises before anything runs."""
     options = options or RunOptions()
     output = output or OutputOptions()
     remove_stale_temp_dirs()
     with stop_signals() as stop, OutputFolder(out, force) as folder, \
             _MessageLog(folder) as messages:
-        cols = metric_columns(net.formation) if net.formation is not None else []
+        cols = [c for name, value in net.annotations.items()
+                for c in annotation_kind(name).kept_columns(value)]
         disk = DiskObserver(folder, output, cols)
-        options.observers = list(options.observers) + [disk]
-        options.keep_rows = False
+        ours = dataclasses.replace(options, observers=[*options.observers, disk],
+                                   keep_rows=False)
         error: Optional[SimulationError] = None
         try:
-            result = simulate(net, options=options)
+            result = simulate(net, ours)
         except BaseException as exc:
             if not isinstance(exc, SimulationError) or exc.result is None or (
                     disk.recorder is None):
@@ -114,7 +118,6 @@ def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOption
         for name, text in (files or {}).items():
             folder.write_text(name, text)
         if result.strings:
-            from .results import strings_csv
             folder.write_text("strings.csv", strings_csv(result))
         if stop and error is None:
             # the run had ended: the signal came while the results were written
@@ -135,7 +138,6 @@ class _MessageLog:
         self.folder, self.count = folder, 0
 
     def __enter__(self) -> "_MessageLog":
-        from ..fmi.units import fmu_logger
         self.tmp, fd = self.folder.create(LOG_FILE)
         self.fh = open(fd, "w", encoding="utf-8", errors="replace", closefd=True)
         self.logger = fmu_logger()

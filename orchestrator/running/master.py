@@ -26,8 +26,8 @@ from ..errors import (NetworkError, OrchestratorError, RunInterrupted, Simulatio
 from ..fmi.factory import make_unit
 from ..fmi.units import FmuCache, interface_of
 from ..fmi.model import Interface
-from ..networks.network import Network
-from .observers import (CHUNK_ROWS, FiniteCheck, Limits, MemoryRecorder, Observer,
+from ..networks.network import Network, annotation_kind
+from .observers import (CHUNK_ROWS, Bound, FiniteCheck, Limits, MemoryRecorder, Observer,
                         Progress, RunInfo, Stop)
 from .results import RunResult
 from .schedule import Loop, Schedule, plan
@@ -35,7 +35,7 @@ from .signals import stop_signals
 from .stepping import STRATEGIES, Values, strategy
 
 __all__ = ["RunOptions", "Master", "plan", "simulate", "RunResult", "interfaces_of",
-           "STEPPINGS", "DIVERGENCE_BOUND", "Schedule"]
+           "STEPPINGS", "Schedule", "watched"]
 
 log = logging.getLogger(__name__)
 
@@ -43,13 +43,12 @@ log = logging.getLogger(__name__)
 #: jacobi-zero-start: jacobi, with every input 0 in the first step (fmpy simulate_ssp).
 STEPPINGS = tuple(STRATEGIES)
 
-#: default bound on each follower's |e_L| [m] in a network with a [formation]
-DIVERGENCE_BOUND = 10.0
 
-
-@dataclass
+@dataclass(kw_only=True)
 class RunOptions:
-    """How to run a network; ``simulate``'s keyword arguments, typed and checked."""
+    """How to run a network, typed and checked; given by name, as ``simulate``'s
+    keyword arguments or one object (``simulate(net, options)``). Nothing that runs
+    changes it: a caller that adds to it works on a copy (``dataclasses.replace``)."""
 
     backend: str = "fmu"
     fmu_dir: Optional[Path] = None
@@ -84,34 +83,33 @@ class RunOptions:
                                    "number")
 
 
-def interfaces_of(net: Network, fmu_dir, cache, backend: str = "fmu") -> Dict[str, Interface]:
+def interfaces_of(net: Network, *, fmu_dir: Optional[Path], cache: FmuCache,
+                  backend: str = "fmu") -> Dict[str, Interface]:
     """The checked interface of every block of ``net``, by instance name."""
-    base = getattr(net, "base", None)
-    return {name: interface_of(b.fmu, fmu_dir, cache, f"block {name!r}", backend, base)
+    return {name: interface_of(b.fmu, fmu_dir=fmu_dir, cache=cache,
+                               where=f"block {name!r}", backend=backend, base=net.base)
             for name, b in net.blocks.items()}
 
 
-def formation_watch(net: Network, sched: Schedule, opts: RunOptions) -> Limits:
-    """The bounds and counters watched: the user's ``limits``; in a network with a
-    formation, each follower's ``e_L`` by ``DIVERGENCE_BOUND``; every ``guard_hits``
-    output (a controller's singularity guard) as a counter that must not rise."""
-    bounds: Dict[str, tuple] = {}
-    if net.formation is not None:
-        for f in net.formation.followers:
-            col = f"{f}_ctrl.e_L"
-            if col in sched.columns:
-                bounds[col] = (DIVERGENCE_BOUND, "the follower has diverged")
+def watched(net: Network, sched: Schedule, opts: RunOptions) -> Limits:
+    """The bounds and counters watched: those of the network's annotations
+    (``Annotation.watch``: the formation's divergence bound and guard counters), then
+    the user's ``limits``, which replace a bound on the same column; an annotation's
+    ``describe`` says what a column past its bound means."""
+    kinds = [(annotation_kind(name), value) for name, value in net.annotations.items()]
+    bounds: Dict[str, Bound] = {}
+    counters = []
+    for kind, value in kinds:
+        b, c = kind.watch(net, value, sched.columns)
+        bounds.update((x.column, x) for x in b)
+        counters += c
     for col, bound in opts.limits.items():
         if col not in sched.columns:
             raise NetworkError(f"--limit {col}={bound}: no numeric output {col!r} in the "
                                "network; use INSTANCE.OUTPUT, for example j_ctrl.e_L")
-        bounds[col] = (float(bound), "the follower has diverged" if col.endswith(".e_L")
-                       else "")
-    counters = [(c, c.split(".")[0] + ": |b| < b_min at t = {t} s (step k = {k}): the "
-                 "b = 0 singularity guard lifted b")
-                for c in sched.columns if c.endswith(".guard_hits")]
-    return Limits([(c, b, m) for c, (b, m) in bounds.items()], counters,
-                  stop=opts.on_limit == "stop")
+        said = next((d for d in (k.describe(v, col) for k, v in kinds) if d), None)
+        bounds[col] = Bound(col, float(bound), *(said or ()))
+    return Limits(list(bounds.values()), counters, stop=opts.on_limit == "stop")
 
 
 class _Stopped(Exception):
@@ -132,7 +130,8 @@ class Master:
         cache = FmuCache()
         self.units: Dict[str, object] = {}
         try:
-            itfs = interfaces_of(self.net, self.opts.fmu_dir, cache, self.opts.backend)
+            itfs = interfaces_of(self.net, fmu_dir=self.opts.fmu_dir, cache=cache,
+                                 backend=self.opts.backend)
             self.sched = plan(self.net, itfs, self.opts.algebraic_loops)
             for u in self.sched.unconnected:
                 log.debug("input %s is not connected: it keeps its start value", u)
@@ -163,7 +162,7 @@ class Master:
                     rank_unit.setdefault(v.unit, len(rank_unit))
         rank = {c: rank_unit.get(name.split(".")[0], len(rank_unit))
                 for c, name in enumerate(s.columns)}
-        self.limits = formation_watch(self.net, s, self.opts)
+        self.limits = watched(self.net, s, self.opts)
         self.memory = MemoryRecorder() if self.opts.keep_rows else None
         obs: List[Observer] = [FiniteCheck(rank), self.limits]
         obs += [o for o in (self.memory,) if o is not None] + list(self.opts.observers)
@@ -359,23 +358,23 @@ class Master:
         return SimulationError(r.reason, r)
 
 
-def simulate(net: Network, backend: str = "fmu", fmu_dir: Optional[Path] = None,
-             algebraic_loops: str = "refuse", progress: Optional[Callable] = None,
-             step_timeout: Optional[float] = None, stepping: str = "zero-delay",
-             limits: Optional[Dict[str, float]] = None, on_limit: str = "stop",
-             options: Optional[RunOptions] = None) -> RunResult:
+def simulate(net: Network, options: Optional[RunOptions] = None, **by_name) -> RunResult:
     """Run ``net``; raise ``SimulationError`` (with ``.result``) on a failure mid-run.
 
-    The keyword arguments are those of ``RunOptions`` (or pass ``options``).
-    ``stepping="jacobi"`` steps every unit first and transfers values afterwards, as
-    libcosim and fmpy's ``simulate_ssp`` do (one step of delay per feed-through hop);
-    the product is ``"zero-delay"``. ``limits`` maps a column (``"j_ctrl.e_L"``) to a
-    bound on its absolute value; by default each follower's ``e_L`` is bound by
-    ``DIVERGENCE_BOUND``. A value past its bound, and a controller's singularity
-    guard (``guard_hits`` rising), either stop the run at that row
-    (``on_limit="stop"``) or are recorded in ``RunResult.warnings`` (``"flag"``). A
-    NaN or infinite value always stops it."""
-    if options is None:
-        options = RunOptions(backend, fmu_dir, algebraic_loops, stepping, step_timeout,
-                             dict(limits or {}), on_limit, progress)
-    return Master(net, options).run()
+    Give the ``RunOptions`` as one object or by name (``simulate(net,
+    backend="inprocess")``), not both. ``stepping="jacobi"`` steps every unit first
+    and transfers values afterwards, as libcosim and fmpy's ``simulate_ssp`` do (one
+    step of delay per feed-through hop); the product is ``"zero-delay"``. ``limits``
+    maps a column (``"j_ctrl.e_L"``) to a bound on its absolute value, besides the
+    bounds and counters of the network's annotations (a formation bounds each
+    follower's ``e_L`` and watches each controller's singularity guard,
+    ``guard_hits``). A value past its bound, and a counter that rises, either stop
+    the run at that row (``on_limit="stop"``) or are recorded in
+    ``RunResult.warnings`` (``"flag"``). A NaN or infinite value always stops it."""
+    if options is not None and not isinstance(options, RunOptions):
+        raise TypeError(f"simulate: options = {options!r} is not a RunOptions; give the "
+                        "options by name")
+    if options is not None and by_name:
+        raise TypeError(f"simulate: give RunOptions or keyword arguments, not both "
+                        f"({', '.join(by_name)})")
+    return Master(net, options or RunOptions(**by_name)).run()

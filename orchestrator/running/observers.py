@@ -23,10 +23,11 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..errors import fmt_time
+from ..errors import NetworkError, fmt_time
+from .store import MAX_ROWS
 
 __all__ = ["CHUNK_ROWS", "Stop", "RunInfo", "Observer", "MemoryRecorder", "FiniteCheck",
-           "Limits", "Progress"]
+           "Bound", "Counter", "Limits", "Progress"]
 
 log = logging.getLogger(__name__)
 
@@ -71,9 +72,7 @@ class MemoryRecorder(Observer):
     """All rows in one array (reserved for the whole run at the start)."""
 
     def start(self, info: RunInfo) -> None:
-        from .store import MAX_ROWS
         if info.n_steps + 1 > MAX_ROWS:
-            from ..errors import NetworkError
             raise NetworkError(
                 f"the run would keep {info.n_steps + 1} rows in memory, over the limit of "
                 f"{MAX_ROWS}; shorten it, or record it to disk (formation-cosim run, "
@@ -115,14 +114,33 @@ class FiniteCheck(Observer):
                        "there", non_finite=True)
 
 
+@dataclass(frozen=True)
+class Bound:
+    """``|column| <= bound``; ``meaning``: what passing it means (for the message);
+    ``initial``: what a value already past it at the first row is."""
+
+    column: str
+    bound: float
+    meaning: str = ""
+    initial: str = "its initial value"
+
+
+@dataclass(frozen=True)
+class Counter:
+    """A column that must not rise; ``message`` a template with ``{name}``, ``{t}``
+    and ``{k}``."""
+
+    column: str
+    message: str
+
+
 class Limits(Observer):
     """Bounds on ``|column|`` and counters that must not rise. The earliest event
     stops the run (``stop``) or each watch's first event is flagged in ``flags``."""
 
-    def __init__(self, bounds: Sequence[Tuple[str, float, str]] = (),
-                 counters: Sequence[Tuple[str, str]] = (), stop: bool = True) -> None:
-        self.bounds = list(bounds)          # (column, bound, what it means)
-        # (column, message template with {name}, {t} and {k})
+    def __init__(self, bounds: Sequence[Bound] = (), counters: Sequence[Counter] = (),
+                 stop: bool = True) -> None:
+        self.bounds = list(bounds)
         self.counters = list(counters)
         self.stop = stop
         self.flags: List[str] = []
@@ -130,22 +148,21 @@ class Limits(Observer):
 
     def start(self, info: RunInfo) -> None:
         index = {c: k for k, c in enumerate(info.columns)}
-        self._b = [(index[c], b, c, m) for c, b, m in self.bounds]
-        self._c = [(index[c], c, m) for c, m in self.counters]
+        self._b = [(index[b.column], b) for b in self.bounds]
+        self._c = [(index[c.column], c.column, c.message) for c in self.counters]
         self._last = {k: 0.0 for k, _, _ in self._c}
 
     def check(self, rows, first) -> Optional[Stop]:
         events = []
-        for col, bound, name, meaning in self._b:
+        for col, b in self._b:
+            bound, name, meaning = b.bound, b.column, b.meaning
             over = np.flatnonzero(np.abs(rows[:, 1 + col]) > bound)
             if len(over):
                 r = int(over[0])
                 v = rows[r, 1 + col]
                 if first + r == 0:         # already at the start: not a divergence
-                    what = ("the initial offset of the formation"
-                            if name.endswith((".e_L", ".e_Psi")) else "its initial value")
                     events.append((0, name, f"--limit {name}={bound:g}: {name} = {v:.4g} at "
-                                   f"t = {fmt_time(rows[r, 0])} s is {what}, already past "
+                                   f"t = {fmt_time(rows[r, 0])} s is {b.initial}, already past "
                                    f"the bound; choose a bound above {abs(v):.4g} (the "
                                    "limit watches for divergence)"))
                     continue

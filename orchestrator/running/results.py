@@ -13,7 +13,7 @@ from typing import Callable, Iterable, List, Optional, Tuple
 import numpy as np
 
 from ..errors import OutputExistsError
-from ..analysis.metrics import T_SETTLE, formation_metrics
+from ..networks.network import annotation_kind
 
 __all__ = ["RunResult", "MissingColumn", "write_csv", "write_strings", "strings_csv", "read_csv",
            "summary", "write_summary", "prepare_out_dir", "csv_header", "header_problem"]
@@ -148,24 +148,18 @@ def _clean(x):
     return x
 
 
-def summary(result: RunResult, net, t_settle: float = T_SETTLE) -> dict:
-    """The run's facts; the formation's metrics when the network has a formation and
-    the columns they need were recorded (else ``metrics_missing`` says what was not)."""
+def summary(result: RunResult, net, t_settle: Optional[float] = None) -> dict:
+    """The run's facts, then each annotation's part (``Annotation.summary``: a
+    formation's metrics, from ``t_settle`` on, its own default when None) when rows
+    were recorded."""
     rows = int(len(result.rows)) if result.reader is None else result.recorded
     s = {"network": net.name, "status": result.status, "reason": result.reason,
          "backend": result.backend, "stepping": result.stepping,
          "steps": max(rows - 1, 0), "rows": rows,
          "wall_s": round(result.wall_s, 4),
-         "experiment": vars(net.experiment).copy(), "t_settle": t_settle,
-         "flags": list(result.warnings)}
-    if net.formation is not None and rows:
-        try:
-            s.update(formation_metrics(result.column, net.formation, t_settle,
-                                         chunks=result.chunks))
-        except MissingColumn as exc:
-            s["metrics_missing"] = (f"formation metrics not computed: {exc}; they need "
-                                    "each robot's controller outputs (e_L, e_Psi, v, omega, "
-                                    "guard_hits) and the reference's x, y")
+         "experiment": vars(net.experiment).copy(), "flags": list(result.warnings)}
+    for name, value in net.annotations.items():
+        s.update(annotation_kind(name).summary(value, result, t_settle, rows))
     return _clean(s)
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Callable, Dict, List, Optional
 
 from ..errors import OutputExistsError, RunInterrupted
+from ..formation.roles import formation_of
 from .spec import CONTROLLER, Run, Study, StudyError, apply, check_factors, expand, load_study
 from .table import (TABLE_CSV, TABLE_PARQUET, TableWriter, columns_for, flatten_summary,
                     read_journal, settling_times)
@@ -138,8 +139,8 @@ def _execute(task: dict, fmu_dir: Optional[Path]) -> dict:
             s = summary(result, net, task["t_settle"])
             row["flags"] = float(len(s.get("flags", [])))
             row["t_end"] = float(result.rows[-1, 0]) if len(result.rows) else None
-            if net.formation is not None and len(result.rows):
-                followers = list(net.formation.followers)
+            if formation_of(net) is not None and len(result.rows):
+                followers = list(formation_of(net).followers)
                 row.update(flatten_summary(s, followers))
                 row.update({f"settle.{k}": v for k, v in settling_times(
                     result.column, followers, tuple(task["settle_band"])).items()})
@@ -240,7 +241,7 @@ def _prepare_out(study: Optional[Study], out: Path, resume: bool, force: bool) -
 def base_networks(study: Study) -> dict:
     """The base network for each controller value (one entry, None, without a
     controller factor), with the study's stop and step."""
-    from ..networks.load import load_network
+    from ..formation.load import load_network
     controllers = next((f.values for f in study.factors if f.name == CONTROLLER), (None,))
     nets = {}
     for c in controllers:
@@ -415,7 +416,7 @@ def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,
     study = _prepare_out(study, out, resume, force)
     nets = base_networks(study)
     runs = expand(study)
-    columns = columns_for([f.name for f in study.factors], next(iter(nets.values())).formation)
+    columns = columns_for([f.name for f in study.factors], formation_of(next(iter(nets.values()))))
     header, kept = read_journal(out / TABLE_CSV)
     progress = Progress(len(runs), 0, quiet, stream)
     by_hash = {r.hash: r for r in runs}

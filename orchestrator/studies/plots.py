@@ -20,6 +20,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..analysis.plots import controller_colors  # noqa: E402
 from .spec import CONTROLLER, Study  # noqa: E402
 
 __all__ = ["study_figures", "METRICS"]
@@ -67,13 +68,13 @@ _MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
 def _styles(groups) -> Dict[str, dict]:
-    """A controller's colour as in every other figure (``registry.colors``: SBSMC black,
+    """A controller's colour as in every other figure (``analysis.plots.controller_colors``: SBSMC black,
     AFSBSMC red ...) and a marker of its own, so lines that coincide both show."""
     from blocks import registry
     keys = registry.controller_keys()
     names = {g: keys.get(g.lower(), g) for g in groups}
     try:
-        colors = registry.colors(list(dict.fromkeys(names.values())))
+        colors = controller_colors(list(dict.fromkeys(names.values())))
     except Exception:  # noqa: BLE001 - a name the registry cannot place: matplotlib's
         colors = {}
     return {g: {"color": colors.get(names[g]), "marker": _MARKERS[k % len(_MARKERS)]}

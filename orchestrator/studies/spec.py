@@ -57,7 +57,8 @@ else:  # pragma: no cover
     import tomli as tomllib
 import tomli_w
 
-from ..analysis.metrics import T_SETTLE
+from ..formation.metrics import T_SETTLE
+from ..formation.roles import formation_of
 from ..errors import NetworkError
 from ..networks.network import Network, split_ref
 
@@ -378,7 +379,7 @@ def _controllers(names: Sequence[str], where: str) -> Tuple[str, ...]:
 
 def resolve_base(base: str, root: Optional[Path], where: str) -> str:
     """A preset name as is; a network file as an absolute path (relative to ``root``)."""
-    from ..networks.formation import PRESETS
+    from ..formation.builder import PRESETS
     if base in PRESETS:
         return base
     path = Path(base)
@@ -452,7 +453,7 @@ def run_hash(study: Study, base_id: str, values: Dict[str, Value], version: str)
 
 
 def _base_id(base: str) -> str:
-    from ..networks.formation import PRESETS
+    from ..formation.builder import PRESETS
     if base in PRESETS:
         return f"preset:{base}"
     return "file:" + hashlib.sha256(Path(base).read_bytes()).hexdigest()
@@ -494,9 +495,9 @@ def _params_of(net: Network, inst: str) -> Optional[List[str]]:
 
 
 def _followers(net: Network, where: str) -> List[str]:
-    if net.formation is None or not net.formation.followers:
+    if formation_of(net) is None or not formation_of(net).followers:
         raise StudyError(f"{where}: the base network has no [formation] naming followers")
-    return [f"{f}_ctrl" for f in net.formation.followers]
+    return [f"{f}_ctrl" for f in formation_of(net).followers]
 
 
 def _targets(net: Network, name: str) -> List[Tuple[str, str, str]]:

@@ -97,7 +97,7 @@ def metric_columns(formation) -> List[str]:
     summary can never disagree."""
     if formation is None:
         return []
-    from ..analysis.metrics import formation_metrics
+    from ..formation.metrics import formation_metrics
 
     def column(name):
         return np.arange(3.0) if name == "time" else np.zeros(3)

@@ -16,9 +16,12 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 from blocks import BlockError, registry
 from controllers import DISTURBANCE_PRESETS, FOLLOWER_GAINS, LEADER_GAINS, schedule_parameters
+from controllers.geometry import reference_point
 
 from ..errors import NetworkError
-from .network import Experiment, Formation, Network
+from ..fmi.units import FmuCache, interface_of
+from ..networks.network import Experiment, Network
+from .roles import Formation, formation_of, set_formation
 
 __all__ = ["Robot", "FormationSpec", "wedge", "tree", "build_network", "preset", "PRESETS",
            "CONTROLLERS", "swap", "SwapReport", "ports", "ctrl_name"]
@@ -71,7 +74,6 @@ def tree(n: int, L_d: float = 1.0) -> List[Robot]:
     the reference, ``r{m}`` follows ``r{(m-1)//2}``, the left child at bearing
     ``0.75 pi`` and the right one at ``1.25 pi``, each starting at its reference point
     (docs/math.md) behind the leader's start pose, so the errors start at zero."""
-    from controllers.geometry import reference_point
     if n < 1:
         raise NetworkError(f"tree: n = {n} robots; need at least 1")
     d = Robot("r", (0, 0, 0)).d
@@ -103,7 +105,6 @@ def ports(ref: str, fmu_dir=None) -> Ports:
             raise NetworkError(str(exc)) from None
         return Ports(tuple(p.name for p in cls.PARAMETERS), tuple(i.name for i in cls.INPUTS),
                      tuple(o.name for o in cls.OUTPUTS))
-    from ..fmi.units import FmuCache, interface_of
     cache = FmuCache()
     try:
         itf = interface_of(ref, fmu_dir, cache, f"block {ref!r}", "fmu")
@@ -172,8 +173,8 @@ def build_network(spec: FormationSpec, name: str = "formation") -> Network:
         net.connect(f"{c}.v", f"{r.name}.v")
         net.connect(f"{c}.omega", f"{r.name}.omega")
         net.connect("disturbance.rho", f"{r.name}.rho")
-    net.formation = Formation("reference", leaders[0].name,
-                              {r.name: r.leader for r in spec.robots if r.leader})
+    set_formation(net, Formation("reference", leaders[0].name,
+                                 {r.name: r.leader for r in spec.robots if r.leader}))
     return net
 
 
@@ -255,9 +256,9 @@ def swap(net: Network, instance: str, fmu: str, fmu_dir=None) -> SwapReport:
         else:
             report.dropped.append(k)
     robot = instance[:-len("_ctrl")] if instance.endswith("_ctrl") else None
-    if robot and net.formation is not None and (
-            robot == net.formation.leader or robot in net.formation.followers):
-        role = LEADER_GAINS if robot == net.formation.leader else FOLLOWER_GAINS
+    form = formation_of(net)
+    if robot and form is not None and (robot == form.leader or robot in form.followers):
+        role = LEADER_GAINS if robot == form.leader else FOLLOWER_GAINS
         for k, v in _gains(fmu, role, new.parameters).items():
             if k not in params:
                 params[k] = v

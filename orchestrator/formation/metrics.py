@@ -13,11 +13,12 @@ from typing import Callable, Dict, Iterable, Iterator, List, Optional, Tuple
 
 import numpy as np
 
+from controllers.paper import T_SETTLE
+
 __all__ = ["rms", "chattering", "formation_metrics", "metric_columns", "min_clearance", "fft_length", "HF_CUTOFF_HZ",
            "T_SETTLE"]
 
 HF_CUTOFF_HZ = 5.0
-T_SETTLE = 20.0
 
 
 def rms(x: np.ndarray) -> float:

@@ -3,6 +3,7 @@ a ``.toml`` network or an ``.ssp`` archive, with an optional controller for ever
 follower (used by ``run``, ``export-ssp``, ``info``, ``validate`` and studies)."""
 from __future__ import annotations
 
+import re
 import sys
 from pathlib import Path
 from typing import Optional
@@ -15,10 +16,14 @@ __all__ = ["load_network"]
 def load_network(arg: str, controller: Optional[str] = None):
     """A preset, a formation file, a ``.toml`` network or an ``.ssp`` archive; with
     ``controller`` (a key such as ``sbsmc`` or any block reference) for every follower."""
+    # imported here, not at the top: the CLI imports this module at its start-up, and
+    # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
-    from .formation import CONTROLLERS, swap
-    from .formation_file import (PRESET_FILES as PRESETS, is_formation_file,
-                                          load_formation, load_preset)
+    from ..networks.network import load_toml
+    from ..networks.ssp import load_ssp
+    from .builder import CONTROLLERS, swap
+    from .files import PRESET_FILES as PRESETS, is_formation_file, load_formation, load_preset
+    from .roles import formation_of
     ref = None
     if controller:
         try:
@@ -32,22 +37,20 @@ def load_network(arg: str, controller: Optional[str] = None):
     elif path.suffix.lower() == ".toml" and is_formation_file(path):
         net = load_formation(path, key and CONTROLLERS[key])
     elif path.suffix.lower() == ".toml":
-        from .network import load_toml
         net = load_toml(path)
     elif path.suffix.lower() == ".ssp":
-        from .ssp import load_ssp
         net = load_ssp(path)
     else:
         raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
                            "file nor an .ssp archive")
     if ref is not None and (key is None or not (arg in PRESETS or is_formation_file(path))):
-        if net.formation is None:
+        form = formation_of(net)
+        if form is None:
             raise NetworkError(f"{arg}: --controller needs a [formation] table naming the "
                                "followers")
-        for f in net.formation.followers:
+        for f in form.followers:
             print(swap(net, f"{f}_ctrl", ref).line(), file=sys.stderr)
         if arg in PRESETS:
-            import re
             stem = re.sub(r"[^A-Za-z0-9_.-]+", "_", ref.rsplit(":", 1)[-1]).lower()
             net.name = f"{arg}-{stem}"
     return net

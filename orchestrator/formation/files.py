@@ -64,9 +64,16 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from ..errors import NetworkError
-from .formation import CONTROLLERS, FormationSpec, Robot, build_network, ctrl_name
-from .network import Connection, Experiment, Network
+from controllers import DISTURBANCE_PRESETS
+from controllers.avoidance import SLOTS, obstacle_parameters
+from controllers.link import CHANNELS
+from plant.dynamic import ROBOT_CLASSES, TURTLEBOT3_BURGER
+
+from ..errors import NetworkError, OutputExistsError
+from ..networks.network import Connection, Experiment, Network, save_toml
+from ..networks.ssp import export_ssp
+from .builder import CONTROLLERS, FormationSpec, Robot, build_network, ctrl_name
+from .roles import formation_of
 
 __all__ = ["FORMATIONS_DIR", "PRESET_FILES", "load_formation", "load_preset",
            "formation_from_dict", "is_formation_file", "obstacles_of", "preset_names"]
@@ -171,7 +178,6 @@ class _Parsed:
         self._check_tree()
 
     def _disturbance(self, table: dict):
-        from controllers import DISTURBANCE_PRESETS
         where = f"{self.where}: disturbance"
         if set(table) - {"preset", "steps"} or ("preset" in table and "steps" in table):
             raise NetworkError(f"{where}: give either preset = \"NAME\" or steps = [[t, a], ...]")
@@ -256,7 +262,6 @@ class _Parsed:
 
     @staticmethod
     def _plant_params(block: str, table: dict, where: str) -> Dict[str, float]:
-        from plant.dynamic import ROBOT_CLASSES
         table = dict(table)
         robot_class = table.pop("robot", None)
         params: Dict[str, float] = {}
@@ -335,7 +340,6 @@ def _reroute(net: Network, dst: str, new_dst: str) -> None:
 
 
 def _insert_link(net: Network, r: Robot, leader_pose, params: Dict[str, float], where: str) -> None:
-    from controllers.link import CHANNELS
     delay = params.get("delay", 0.0)
     if delay < 0 or delay != int(delay):
         raise NetworkError(f"{where}: robot {r.name!r}: link.delay = {delay!r} steps must "
@@ -354,7 +358,6 @@ def _insert_link(net: Network, r: Robot, leader_pose, params: Dict[str, float], 
 
 
 def _insert_avoidance(net: Network, r: Robot, obstacles, params: Dict[str, float]) -> None:
-    from controllers.avoidance import obstacle_parameters
     name = f"{r.name}_avoid"
     net.add(name, "ObstacleAvoidance", d=r.d, **params, **obstacle_parameters(obstacles, name))
     for ch in ("v", "omega"):
@@ -374,7 +377,6 @@ _MODEL = ("m", "I", "r", "b", "R", "k", "N", "c_f")
 
 
 def _make_dynamic(net: Network, r: Robot, plant: Dict[str, float], tracker: Dict[str, float]) -> None:
-    from plant.dynamic import TURTLEBOT3_BURGER
     b = net.blocks[r.name]
     b.fmu = "WmrDynamicPlant"
     b.parameters.update(plant)
@@ -435,14 +437,14 @@ def load_preset(name: str, controller: Optional[str] = None) -> Network:
 
 
 def _follower_block(net: Network) -> str:
-    followers = list(net.formation.followers) if net.formation else []
+    form = formation_of(net)
+    followers = list(form.followers) if form else []
     return net.blocks[ctrl_name(followers[0])].fmu if followers else ""
 
 
 def obstacles_of(net: Network) -> List[Tuple[float, float, float]]:
     """The obstacles of a network expanded from a formation file: those of its first
     ``ObstacleAvoidance`` block (every robot's holds the same)."""
-    from controllers.avoidance import SLOTS
     for b in net.blocks.values():
         if b.fmu == "ObstacleAvoidance":
             p = b.parameters
@@ -455,8 +457,6 @@ def expand(source: str, out: Path, controller: Optional[str] = None,
            fmu_dir: Optional[Path] = None, force: bool = False) -> Network:
     """Write the network of a formation file (or of a preset) to ``out``: a ``.toml``
     network of blocks and wires, or an ``.ssp`` archive with the FMUs."""
-    from ..errors import OutputExistsError
-    from .network import save_toml
     out = Path(out)
     if source in PRESET_FILES:
         net = load_preset(source, controller)
@@ -464,7 +464,6 @@ def expand(source: str, out: Path, controller: Optional[str] = None,
         net = load_formation(Path(source), controller and CONTROLLERS.get(controller, controller))
     suffix = out.suffix.lower()
     if suffix == ".ssp":
-        from .ssp import export_ssp
         export_ssp(net, out, fmu_dir=fmu_dir, force=force)
     elif suffix == ".toml":
         if out.exists() and not force:
