@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 from . import Block, BlockError
+from .checks import check_block_class
 
 __all__ = ["ROLES", "BUILTIN", "ENTRY_POINT_GROUP", "PAPER_CONTROLLERS", "Entry",
            "BlockSource", "builtin_names", "is_builtin", "get", "entry", "names_with_role",
@@ -222,7 +223,6 @@ def resolve(ref: str) -> type:
                          f"package.module:Class or an entry point of {ENTRY_POINT_GROUP}")
     kind, where, cls_name = split
     cls = (_load_file if kind == "file" else _load_module)(where, cls_name, ref)
-    from .checks import check_block_class
     check_block_class(cls, ref)
     return cls
 

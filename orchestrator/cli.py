@@ -13,6 +13,8 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
+# Each sub-command imports what it needs inside its function, so that the start-up of
+# every command (and --help) loads neither numpy nor the blocks nor the FMI layer.
 from .errors import NetworkError, OrchestratorError, SimulationError
 from .formation.load import load_network
 
