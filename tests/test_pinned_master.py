@@ -13,6 +13,7 @@ from orchestrator.errors import NetworkError, RunInterrupted, SimulationError
 from orchestrator.networks.network import Network
 from orchestrator.running import master as master_mod
 from orchestrator.formation.roles import DIVERGENCE_BOUND, Formation, set_formation
+from orchestrator.running.job import OutputOptions
 from orchestrator.running.master import RunOptions, simulate
 from orchestrator.running.observers import CHUNK_ROWS, Observer
 
@@ -788,3 +789,61 @@ def test_a_run_names_the_block_of_a_missing_fmu_and_builds_blocks_into_its_folde
         simulate(net, backend="fmu", fmu_dir=tmp_path / "built")
     assert str(e.value) == "block 'x': not built here (WmrPlant)"
     assert asked == [("WmrPlant", tmp_path / "built")]
+
+
+# -- the core knows no formation: a layer plugs in through an annotation ----------------
+def test_a_network_without_a_formation_has_only_the_users_bounds(blocks):
+    # the same e_L and guard_hits columns as formation_clock, but no [formation]: no
+    # divergence bound, no guard counter, and a --limit on e_L says only its numbers
+    m = master_mod.Master(clock_net(blocks), RunOptions(backend="inprocess"))
+    assert m.run().status == "ok"
+    assert m.limits.bounds == [] and m.limits.counters == []
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks), backend="inprocess", limits={"f.e_L": 0.65})
+    assert str(e.value) == ("f.e_L = 0.7 is past its bound 0.65 at t = 0.7 s (step k = 7); "
+                            "the run was stopped there (pass --on-limit flag to continue)")
+
+
+def test_a_layer_of_its_own_plugs_in_through_an_annotation(blocks, tmp_path):
+    from orchestrator.networks import network as N
+    from orchestrator.networks.network import load_toml, save_toml
+    from orchestrator.running.job import run_into
+    from orchestrator.running.observers import Bound
+
+    class Ceiling(N.Annotation):
+        """``[ceiling] column = "c.y", at = 0.5``: a bound, and the column's last value."""
+        name = "ceiling"
+
+        def from_table(self, table, where):
+            return dict(table)
+
+        def to_table(self, value):
+            return dict(value)
+
+        def watch(self, net, value, columns):
+            return [Bound(value["column"], value["at"], "through the ceiling")], []
+
+        def kept_columns(self, value):
+            return [value["column"]]
+
+        def summary(self, value, result, t_settle, rows):
+            return {"ceiling_last": float(result.column(value["column"])[-1])}
+
+    N.register_annotation(Ceiling())
+    try:
+        net = clock_net(blocks)
+        net.annotations["ceiling"] = {"column": "c.y", "at": 0.5}
+        save_toml(net, tmp_path / "n.toml")
+        back = load_toml(tmp_path / "n.toml")
+        assert back.annotations == {"ceiling": {"column": "c.y", "at": 0.5}}
+        assert 'ceiling' in (tmp_path / "n.toml").read_text()
+        with pytest.raises(SimulationError, match=r"^c\.y = 0\.6 is past its bound 0\.5 .*"
+                                                  r": through the ceiling; the run was"):
+            simulate(back, backend="inprocess")
+        opts = RunOptions(backend="inprocess", on_limit="flag")
+        _, s, error = run_into(back, tmp_path / "o", options=opts,
+                               output=OutputOptions(variables=["f.y"]))
+        assert error is None and s["ceiling_last"] == 1.0       # kept though not written
+        assert opts.observers == [] and opts.keep_rows is True   # the caller's: unchanged
+    finally:
+        N._ANNOTATIONS.pop("ceiling")
