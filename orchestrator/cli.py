@@ -319,6 +319,7 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from controllers import paper      # the paper's experiment (about 13 ms, with numpy)
     ap = argparse.ArgumentParser(prog="formation-cosim", description=__doc__.split("\n\n")[0],
                                  epilog=PRESETS_HELP + " Results go to results/ under "
                                  "the current folder unless --out says otherwise; the "
@@ -355,9 +356,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="controllers: built-in keys, FILE.py:Class, package.module:Class "
                         "(default: every registered controller)")
     c.add_argument("--scenarios", metavar="S,...", help="default kinematic,disturbed")
-    c.add_argument("--stop", type=float, default=160.0, help="stop time [s] (default 160)")
-    c.add_argument("--step", type=float, default=0.005, help="step [s] (default 0.005)")
-    c.add_argument("--t-settle", type=float, default=20.0,
+    c.add_argument("--stop", type=float, default=paper.STOP,
+                   help=f"stop time [s] (default {paper.STOP:g})")
+    c.add_argument("--step", type=float, default=paper.STEP,
+                   help=f"step [s] (default {paper.STEP:g})")
+    c.add_argument("--t-settle", type=float, default=paper.T_SETTLE,
                    help="start of the chattering window [s]")
     c.add_argument("--out", default="results/compare", help="output folder")
     c.add_argument("--format", choices=["png", "svg", "pdf"], default="png",
@@ -517,10 +520,12 @@ def build_parser() -> argparse.ArgumentParser:
                        "summary.json, and each run's folder under runs/.")
     p.add_argument("--out", default="results/paper", help="output folder (default "
                    "results/paper)")
-    p.add_argument("--stop", type=float, default=160.0, help="stop time [s] (paper: 160)")
-    p.add_argument("--step", type=float, default=0.005, help="step [s] (paper: 0.005)")
-    p.add_argument("--t-settle", type=float, default=20.0,
-                   help="start of the chattering window [s] (default 20)")
+    p.add_argument("--stop", type=float, default=paper.STOP,
+                   help=f"stop time [s] (paper: {paper.STOP:g})")
+    p.add_argument("--step", type=float, default=paper.STEP,
+                   help=f"step [s] (paper: {paper.STEP:g})")
+    p.add_argument("--t-settle", type=float, default=paper.T_SETTLE,
+                   help=f"start of the chattering window [s] (default {paper.T_SETTLE:g})")
     p.add_argument("--format", choices=["png", "svg", "pdf"], default="png",
                    help="figure format (default png)")
     p.add_argument("--backend", choices=["fmu", "inprocess"], default="fmu",

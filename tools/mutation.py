@@ -34,6 +34,7 @@ GROUPS = {
     "plant": "plant.*",
     "controllers": "controllers.*",
     "metrics": "orchestrator.formation.metrics.*",
+    "roles": "orchestrator.formation.roles.*",
     "network": "orchestrator.networks.network.*",
     "ssp": "orchestrator.networks.ssp.*",
     "master": "orchestrator.running.master.*",

@@ -20,7 +20,8 @@ TOP = "#eeeeee"
 
 # (row, x, width, label, detail, colour); row 0 is the top
 BOXES = [
-    (0, 0.0, 10.0, "orchestrator.cli", "one sub-command per task; parses the options into RunOptions", TOP),
+    (0, 0.0, 10.0, "orchestrator.cli",
+     "one sub-command per task; parses the options into RunOptions", TOP),
     (1, 0.0, 4.9, "orchestrator.studies", "many runs: grids, samples, tables", TOP),
     (1, 5.1, 4.9, "orchestrator.analysis", "paper, compare, plots, animate", TOP),
     (2, 0.0, 10.0, "orchestrator.formation",

@@ -33,6 +33,7 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
 from ..errors import OrchestratorError  # noqa: E402
+from ..formation.metrics import T_SETTLE  # noqa: E402
 from ..formation.roles import formation_of  # noqa: E402
 
 __all__ = ["RunData", "load_run", "formation_info", "formation_json", "write_formation", "robot_colors",
@@ -477,7 +478,7 @@ def zoom_window(t: np.ndarray, signals: Sequence[np.ndarray], width: float,
 
 
 def velocities_figure(runs: Sequence[RunData], path: Path, title: str = "",
-                      t_settle: float = 20.0, zoom_width: float = 0.5) -> Path:
+                      t_settle: float = T_SETTLE, zoom_width: float = 0.5) -> Path:
     """(a) ``v`` [m/s] and (b) ``omega`` [rad/s] of every robot, one column per run,
     and a zoom column: for ``v`` the window where the runs' chattering differs most
     (one run: where it moves most), for ``omega`` the window of largest total

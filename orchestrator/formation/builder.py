@@ -16,6 +16,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 from blocks import BlockError, registry
 from controllers import DISTURBANCE_PRESETS, FOLLOWER_GAINS, LEADER_GAINS, schedule_parameters
+from controllers import paper
 from controllers.geometry import reference_point
 
 from ..errors import NetworkError
@@ -24,7 +25,7 @@ from ..networks.network import Experiment, Network
 from .roles import Formation, formation_of, set_formation
 
 __all__ = ["Robot", "FormationSpec", "wedge", "tree", "build_network", "preset", "PRESETS",
-           "CONTROLLERS", "swap", "SwapReport", "ports", "ctrl_name"]
+           "CONTROLLERS", "swap", "SwapReport", "ports", "ctrl_name", "paper_experiment"]
 
 log = logging.getLogger(__name__)
 
@@ -34,6 +35,11 @@ CONTROLLERS = registry.controller_keys()
 
 def ctrl_name(robot: str) -> str:
     return f"{robot}_ctrl"
+
+
+def paper_experiment() -> Experiment:
+    """The paper's experiment (``controllers.paper``): 0 to 160 s in steps of 5 ms."""
+    return Experiment(paper.START, paper.STOP, paper.STEP)
 
 
 @dataclass
@@ -56,7 +62,7 @@ class FormationSpec:
     disturbance: Sequence[Tuple[float, float]] = ()  # steps (t [s], height [m/s])
     follower_controller: str = "Afsbsmc"
     leader_controller: str = "Afsbsmc"   # docs/scenario.md: the leader uses the fuzzy term
-    experiment: Experiment = field(default_factory=Experiment)
+    experiment: Experiment = field(default_factory=paper_experiment)
 
 
 def wedge() -> List[Robot]:

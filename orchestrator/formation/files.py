@@ -72,7 +72,8 @@ from plant.dynamic import ROBOT_CLASSES, TURTLEBOT3_BURGER
 from ..errors import NetworkError, OutputExistsError
 from ..networks.network import Connection, Experiment, Network, save_toml
 from ..networks.ssp import export_ssp
-from .builder import CONTROLLERS, FormationSpec, Robot, build_network, ctrl_name
+from .builder import (CONTROLLERS, FormationSpec, Robot, build_network, ctrl_name,
+                      paper_experiment)
 from .roles import formation_of
 
 __all__ = ["FORMATIONS_DIR", "PRESET_FILES", "load_formation", "load_preset",
@@ -150,7 +151,8 @@ class _Parsed:
         exp = _table(data, "experiment", where)
         if set(exp) - {"start", "stop", "step"}:
             raise NetworkError(f"{where}: [experiment] takes start, stop and step only")
-        self.experiment = Experiment(**_numbers(exp, f"{where}: experiment"))
+        self.experiment = Experiment(**{**vars(paper_experiment()),
+                                        **_numbers(exp, f"{where}: experiment")})
         self.reference = dict(amplitude=2.0, period=80.0, x_center=0.0, y_center=0.0)
         self.reference.update(_numbers(_table(data, "reference", where), f"{where}: reference"))
         self.disturbance = self._disturbance(_table(data, "disturbance", where))
