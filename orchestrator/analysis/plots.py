@@ -32,6 +32,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
+from blocks import registry  # noqa: E402
+
 from ..errors import OrchestratorError  # noqa: E402
 from ..formation.metrics import T_SETTLE  # noqa: E402
 from ..formation.roles import formation_of  # noqa: E402
@@ -217,7 +219,6 @@ def controller_colors(names: Optional[Sequence[str]] = None) -> Dict[str, str]:
     black, AFSBSMC red), the other built-ins from a fixed palette in registry order,
     then the user blocks in ``names``; a built-in keeps its colour in every figure.
     Without ``names``: every built-in controller's."""
-    from blocks import registry
     ordered = registry.names_with_role("controller")
     ordered += [n for n in (names or []) if n not in ordered]
     out, k = {}, 0

@@ -249,9 +249,10 @@ class Network:
 
     def copy(self) -> "Network":
         return Network(
-            {k: BlockSpec(b.name, b.fmu, dict(b.parameters)) for k, b in self.blocks.items()},
-            list(self.connections), Experiment(**vars(self.experiment)),
-            copy.deepcopy(self.annotations), self.name, self.base)
+            blocks={k: BlockSpec(b.name, b.fmu, dict(b.parameters))
+                    for k, b in self.blocks.items()},
+            connections=list(self.connections), experiment=Experiment(**vars(self.experiment)),
+            annotations=copy.deepcopy(self.annotations), name=self.name, base=self.base)
 
     # -- TOML ------------------------------------------------------------------------
     def to_dict(self) -> dict:

@@ -44,7 +44,8 @@ def check_network(net: Network, fmu_dir: Optional[Path] = None,
     files stay available (extracted where needed) until the block ends."""
     cache = FmuCache()
     try:
-        paths = {n: resolve_fmu(b.fmu, fmu_dir, f"block {n!r}", cache, net.base)
+        paths = {n: resolve_fmu(b.fmu, fmu_dir=fmu_dir, where=f"block {n!r}", cache=cache,
+                                base=net.base)
                  for n, b in net.blocks.items()}
         itfs = interfaces_of(net, fmu_dir=fmu_dir, cache=cache)
         sched = plan(net, itfs, algebraic_loops)
