@@ -29,7 +29,7 @@ def test_the_contracts_cover_every_package_and_count_imports_inside_functions():
     import grimp
     assert set(config()["root_packages"]) == set(PACKAGES) == {
         p.name for p in ROOT.iterdir() if (p / "__init__.py").is_file()}
-    graph = grimp.build_graph(*PACKAGES)
+    graph = grimp.build_graph(*PACKAGES, cache_dir=None)     # (writes nothing)
     # load_network imports the formation builder inside the function (the CLI's start-up)
     assert graph.direct_import_exists(importer="orchestrator.formation.load",
                                       imported="orchestrator.formation.builder")

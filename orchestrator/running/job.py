@@ -4,13 +4,15 @@
 
 1. removes the temporary folders of runs killed earlier (``store.remove_stale_temp_dirs``);
 2. takes the output folder (``store.OutputFolder``: checked, locked, one run at a time);
-3. runs the master with a ``DiskObserver``: before the first row it refuses a run over
-   ``max_rows`` rows or larger than the disk's free space, then it streams the chosen
-   columns to ``results.csv`` (or Parquet, NPZ) and keeps the metrics' columns on disk,
-   so memory stays flat whatever the run's length;
+3. runs the master, on a copy of the caller's options, with a ``DiskObserver``: before
+   the first row it refuses a run over ``max_rows`` rows or larger than the disk's free
+   space, then it streams the chosen columns to ``results.csv`` (or Parquet, NPZ) and
+   keeps on disk the columns the network's annotations read (``kept_columns``: a
+   formation's metrics), so memory stays flat whatever the run's length;
 4. whatever ended the run (its end, a failure, SIGINT, SIGTERM, SIGHUP), renames the
-   results into place, computes the metrics from every row, and writes
-   ``summary.json`` (and ``strings.csv`` for String outputs) through temporary names.
+   results into place, computes the summary from every row (``results.summary``: the
+   run's facts and each annotation's part), and writes ``summary.json`` (and
+   ``strings.csv`` for String outputs) through temporary names.
 
 Signals that arrive while the results are written are kept until they are complete.
 """
