@@ -847,3 +847,17 @@ def test_a_layer_of_its_own_plugs_in_through_an_annotation(blocks, tmp_path):
         assert opts.observers == [] and opts.keep_rows is True   # the caller's: unchanged
     finally:
         N._ANNOTATIONS.pop("ceiling")
+
+
+def test_an_annotation_no_layer_reads_is_refused_in_one_line(blocks, tmp_path):
+    from orchestrator.networks.network import save_toml
+    net = clock_net(blocks)
+    net.annotations["colour"] = {"c": "red"}
+    message = ("network annotation 'colour': no layer reads it; the annotations are "
+               "formation (a layer of its own calls register_annotation)")
+    with pytest.raises(NetworkError) as e:
+        save_toml(net, tmp_path / "n.toml")
+    assert str(e.value) == message
+    with pytest.raises(NetworkError) as e:
+        simulate(net, backend="inprocess")
+    assert str(e.value) == message

@@ -127,7 +127,7 @@ class Annotation:
       bad one); ``to_table(value)``: the table back;
     * ``check(net, value)``: the value against the network's instances;
     * ``to_ssp(parent, value, q)`` / ``from_ssp(element, where, q)``: the content of
-      its ``ssc:Annotation`` (``ssp_type``) in an SSD, ``q("fc:Formation")`` making a
+      its ``ssc:Annotation`` (``ssp_type``) in an SSD, ``q("prefix:Tag")`` making a
       qualified tag in the namespace ``ssp_namespace = (prefix, uri)``;
     * the run's hooks, each optional (the defaults do nothing): ``watch(net, value,
       columns)``: bounds and counters (``orchestrator.running.observers.Bound``,
@@ -193,8 +193,12 @@ def annotation_names() -> List[str]:
 
 
 def annotation_kind(name: str) -> Annotation:
-    """The ``Annotation`` of the table ``name``; ``KeyError`` for an unknown one."""
+    """The ``Annotation`` of the table ``name``; ``NetworkError`` for an unknown one."""
     if name not in _ANNOTATIONS:
+        if name not in SHIPPED_ANNOTATIONS:
+            raise NetworkError(f"network annotation {name!r}: no layer reads it; the "
+                               f"annotations are {', '.join(annotation_names())} "
+                               "(a layer of its own calls register_annotation)")
         module, _, attr = SHIPPED_ANNOTATIONS[name].partition(":")
         register_annotation(getattr(importlib.import_module(module), attr))
     return _ANNOTATIONS[name]
