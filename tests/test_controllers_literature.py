@@ -10,7 +10,7 @@ import pytest
 from controllers import (DesaiFl, EightTrajectory, FOLLOWER_GAINS,
                          SbsmcSat, SuperTwisting)
 from controllers.smc import super_twisting_gains
-from orchestrator.analysis.metrics import chattering, rms
+from orchestrator.formation.metrics import chattering, rms
 from conftest import closed_loop
 from plant import WmrPlant
 
@@ -144,7 +144,7 @@ def test_super_twisting_reaches_sigma_star_zero_in_finite_time():
 
 
 def test_super_twisting_rejects_the_disturbed_preset_without_sbsmc_chattering():
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.running.master import simulate
     out = {}
     for c in ("sbsmc", "supertwisting"):

@@ -12,7 +12,9 @@ import pytest
 from orchestrator.errors import NetworkError, RunInterrupted, SimulationError
 from orchestrator.networks.network import Network
 from orchestrator.running import master as master_mod
-from orchestrator.running.master import DIVERGENCE_BOUND, RunOptions, simulate
+from orchestrator.formation.roles import DIVERGENCE_BOUND, Formation, set_formation
+from orchestrator.running.job import OutputOptions
+from orchestrator.running.master import RunOptions, simulate
 from orchestrator.running.observers import CHUNK_ROWS, Observer
 
 from conftest import warn_on_every_call, wrap_units
@@ -268,11 +270,18 @@ def test_a_bound_stops_the_run_at_the_row_past_it_or_is_flagged(blocks):
     assert r.warnings == ["f.y = 1 is past its bound 0.9 at t = 0.5 s (step k = 5)"]
 
 
+def formation_clock(blocks, **params):
+    """The clock network as a formation: ``f`` follows ``c``."""
+    net = clock_net(blocks, **params)
+    set_formation(net, Formation("c", "c", {"f": "c"}))
+    return net
+
+
 def test_a_bound_on_an_e_L_says_the_follower_diverged(blocks):
     with pytest.raises(SimulationError, match=r"^f\.e_L = 0\.7 is past its bound 0\.65 at "
                                               r"t = 0\.7 s \(step k = 7\): the follower has "
                                               r"diverged; the run was stopped there"):
-        simulate(clock_net(blocks), backend="inprocess", limits={"f.e_L": 0.65})
+        simulate(formation_clock(blocks), backend="inprocess", limits={"f.e_L": 0.65})
 
 
 def test_a_nan_and_a_bound_on_one_row_report_the_nan(blocks):
@@ -298,11 +307,12 @@ def test_a_bound_passed_then_a_failure_in_the_same_chunk_says_both(blocks):
 
 def test_a_rising_guard_counter_stops_the_run_naming_the_block_and_time(blocks):
     with pytest.raises(SimulationError) as e:
-        simulate(clock_net(blocks, bad_at=0.4, mode=5), backend="inprocess")
+        simulate(formation_clock(blocks, bad_at=0.4, mode=5), backend="inprocess")
     assert str(e.value) == (
         "c: |b| < b_min at t = 0.5 s (step k = 5): the b = 0 singularity guard lifted b; "
         "the run was stopped there (pass --on-limit flag to continue)")
-    r = simulate(clock_net(blocks, bad_at=0.4, mode=5), backend="inprocess", on_limit="flag")
+    r = simulate(formation_clock(blocks, bad_at=0.4, mode=5), backend="inprocess",
+                 on_limit="flag")
     assert r.warnings == ["c: |b| < b_min at t = 0.5 s (step k = 5): the b = 0 "
                           "singularity guard lifted b"]
 
@@ -315,16 +325,16 @@ def test_a_limit_on_a_column_the_network_has_not_is_refused(blocks):
 
 
 def test_each_follower_of_a_formation_is_bound_by_the_divergence_bound():
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     net = preset("kinematic", "sbsmc")
     net.experiment.stop = 0.1
     m = master_mod.Master(net, RunOptions(backend="inprocess"))
     m.run()
-    bounds = {c: (b, meaning) for c, b, meaning in m.limits.bounds}
+    bounds = {b.column: (b.bound, b.meaning) for b in m.limits.bounds}
     assert bounds == {f"{f}_ctrl.e_L": (DIVERGENCE_BOUND, "the follower has diverged")
                       for f in ("j", "k", "l")}
     assert DIVERGENCE_BOUND == 10.0
-    assert [c for c, _ in m.limits.counters] == [f"{r}_ctrl.guard_hits" for r in "ijkl"]
+    assert [c.column for c in m.limits.counters] == [f"{r}_ctrl.guard_hits" for r in "ijkl"]
     assert m.limits.stop is True
 
 
@@ -364,7 +374,7 @@ def test_each_good_option_is_taken(field, value):
     RunOptions(**{field: value}).check()
 
 
-def test_simulate_passes_each_argument_to_its_option(monkeypatch):
+def test_simulate_takes_each_option_by_name_and_nothing_positionally(monkeypatch):
     got = []
 
     class Capture:
@@ -376,19 +386,29 @@ def test_simulate_passes_each_argument_to_its_option(monkeypatch):
 
     monkeypatch.setattr(master_mod, "Master", Capture)
     progress = print
-    assert simulate("net", "inprocess", "dir", "iterate", progress, 2.5, "jacobi",
-                    {"a.b": 1.0}, "flag") == "ran"
+    assert simulate("net", backend="inprocess", fmu_dir="dir", algebraic_loops="iterate",
+                    progress=progress, step_timeout=2.5, stepping="jacobi",
+                    limits={"a.b": 1.0}, on_limit="flag") == "ran"
     o = got[0]
     assert (o.backend, o.fmu_dir, o.algebraic_loops, o.progress, o.step_timeout,
             o.stepping, o.limits, o.on_limit) == ("inprocess", "dir", "iterate", progress,
                                                   2.5, "jacobi", {"a.b": 1.0}, "flag")
     assert o.keep_rows is True and o.isolate is False and o.observers == []
-    assert RunOptions() == RunOptions("fmu", None, "refuse", "zero-delay", None, {},
-                                      "stop", None, [], True, False)
+    with pytest.raises(TypeError):
+        simulate("net", "inprocess")                  # an option by position: refused
+    with pytest.raises(TypeError):
+        RunOptions("fmu")
+    assert RunOptions() == RunOptions(backend="fmu", fmu_dir=None, algebraic_loops="refuse",
+                                      stepping="zero-delay", step_timeout=None, limits={},
+                                      on_limit="stop", progress=None, observers=[],
+                                      keep_rows=True, isolate=False)
     mine = RunOptions(backend="inprocess")
-    assert simulate("net", options=mine) == "ran" and got[1] is mine
+    assert simulate("net", mine) == "ran" and got[1] is mine
+    assert simulate("net", options=mine) == "ran" and got[2] is mine
+    with pytest.raises(TypeError, match="not both"):
+        simulate("net", mine, backend="fmu")
     simulate("net")
-    assert got[2].limits == {} and got[2].backend == "fmu"
+    assert got[3].limits == {} and got[3].backend == "fmu"
 
 
 # -- the edges of the loop ---------------------------------------------------------------
@@ -619,9 +639,9 @@ def test_the_options_reach_the_units_and_their_interfaces(blocks, monkeypatch, t
         seen.setdefault("make", []).append(a[2:4] + a[5:])
         return real_make(*a)
 
-    def itfs(net, fmu_dir, cache, backend):
+    def itfs(net, *, fmu_dir, cache, backend):
         seen["itfs"] = (fmu_dir, backend)
-        return real_itfs(net, fmu_dir, cache, backend)
+        return real_itfs(net, fmu_dir=fmu_dir, cache=cache, backend=backend)
     monkeypatch.setattr(master_mod, "make_unit", make)
     monkeypatch.setattr(master_mod, "interfaces_of", itfs)
     net = clock_net(blocks)
@@ -769,3 +789,75 @@ def test_a_run_names_the_block_of_a_missing_fmu_and_builds_blocks_into_its_folde
         simulate(net, backend="fmu", fmu_dir=tmp_path / "built")
     assert str(e.value) == "block 'x': not built here (WmrPlant)"
     assert asked == [("WmrPlant", tmp_path / "built")]
+
+
+# -- the core knows no formation: a layer plugs in through an annotation ----------------
+def test_a_network_without_a_formation_has_only_the_users_bounds(blocks):
+    # the same e_L and guard_hits columns as formation_clock, but no [formation]: no
+    # divergence bound, no guard counter, and a --limit on e_L says only its numbers
+    m = master_mod.Master(clock_net(blocks), RunOptions(backend="inprocess"))
+    assert m.run().status == "ok"
+    assert m.limits.bounds == [] and m.limits.counters == []
+    with pytest.raises(SimulationError) as e:
+        simulate(clock_net(blocks), backend="inprocess", limits={"f.e_L": 0.65})
+    assert str(e.value) == ("f.e_L = 0.7 is past its bound 0.65 at t = 0.7 s (step k = 7); "
+                            "the run was stopped there (pass --on-limit flag to continue)")
+
+
+def test_a_layer_of_its_own_plugs_in_through_an_annotation(blocks, tmp_path):
+    from orchestrator.networks import network as N
+    from orchestrator.networks.network import load_toml, save_toml
+    from orchestrator.running.job import run_into
+    from orchestrator.running.observers import Bound
+
+    class Ceiling(N.Annotation):
+        """``[ceiling] column = "c.y", at = 0.5``: a bound, and the column's last value."""
+        name = "ceiling"
+
+        def from_table(self, table, where):
+            return dict(table)
+
+        def to_table(self, value):
+            return dict(value)
+
+        def watch(self, net, value, columns):
+            return [Bound(value["column"], value["at"], "through the ceiling")], []
+
+        def kept_columns(self, value):
+            return [value["column"]]
+
+        def summary(self, value, result, t_settle, rows):
+            return {"ceiling_last": float(result.column(value["column"])[-1])}
+
+    N.register_annotation(Ceiling())
+    try:
+        net = clock_net(blocks)
+        net.annotations["ceiling"] = {"column": "c.y", "at": 0.5}
+        save_toml(net, tmp_path / "n.toml")
+        back = load_toml(tmp_path / "n.toml")
+        assert back.annotations == {"ceiling": {"column": "c.y", "at": 0.5}}
+        assert 'ceiling' in (tmp_path / "n.toml").read_text()
+        with pytest.raises(SimulationError, match=r"^c\.y = 0\.6 is past its bound 0\.5 .*"
+                                                  r": through the ceiling; the run was"):
+            simulate(back, backend="inprocess")
+        opts = RunOptions(backend="inprocess", on_limit="flag")
+        _, s, error = run_into(back, tmp_path / "o", options=opts,
+                               output=OutputOptions(variables=["f.y"]))
+        assert error is None and s["ceiling_last"] == 1.0       # kept though not written
+        assert opts.observers == [] and opts.keep_rows is True   # the caller's: unchanged
+    finally:
+        N._ANNOTATIONS.pop("ceiling")
+
+
+def test_an_annotation_no_layer_reads_is_refused_in_one_line(blocks, tmp_path):
+    from orchestrator.networks.network import save_toml
+    net = clock_net(blocks)
+    net.annotations["colour"] = {"c": "red"}
+    message = ("network annotation 'colour': no layer reads it; the annotations are "
+               "formation (a layer of its own calls register_annotation)")
+    with pytest.raises(NetworkError) as e:
+        save_toml(net, tmp_path / "n.toml")
+    assert str(e.value) == message
+    with pytest.raises(NetworkError) as e:
+        simulate(net, backend="inprocess")
+    assert str(e.value) == message

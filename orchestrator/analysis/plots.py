@@ -32,7 +32,11 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
+from blocks import registry  # noqa: E402
+
 from ..errors import OrchestratorError  # noqa: E402
+from ..formation.metrics import T_SETTLE  # noqa: E402
+from ..formation.roles import formation_of  # noqa: E402
 
 __all__ = ["RunData", "load_run", "formation_info", "formation_json", "write_formation", "robot_colors",
            "controller_colors", "draw_formation", "glyph", "formation_figure",
@@ -127,7 +131,7 @@ class RunData:
 def formation_info(net) -> Optional[dict]:
     """What the figures need to know about ``net``'s formation (``None`` without one):
     the tree, each robot's controller instance and block, and ``d`` [m]."""
-    f = net.formation
+    f = formation_of(net)
     if f is None:
         return None
     robots = [f.leader, *f.followers]
@@ -184,11 +188,27 @@ def robot_colors(robots: Sequence[str], leader: Optional[str] = None) -> Dict[st
     return out
 
 
-def controller_colors(names: Sequence[str]) -> Dict[str, str]:
-    """A colour per controller block, from the registry (SBSMC black, AFSBSMC red as in
-    the paper; a built-in keeps its colour in every figure), then any other name."""
-    from blocks import registry
-    return registry.colors(list(names))
+#: Controller colours: the paper's two as in its figures, then one per further controller.
+_PAPER_COLORS = {"Sbsmc": "black", "Afsbsmc": "tab:red"}
+_PALETTE = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
+            "tab:cyan", "tab:gray")
+
+
+def controller_colors(names: Optional[Sequence[str]] = None) -> Dict[str, str]:
+    """A plot colour per controller name: the paper's two as in its figures (SBSMC
+    black, AFSBSMC red), the other built-ins from a fixed palette in registry order,
+    then the user blocks in ``names``; a built-in keeps its colour in every figure.
+    Without ``names``: every built-in controller's."""
+    ordered = registry.names_with_role("controller")
+    ordered += [n for n in (names or []) if n not in ordered]
+    out, k = {}, 0
+    for n in ordered:
+        if n in _PAPER_COLORS:
+            out[n] = _PAPER_COLORS[n]
+        else:
+            out[n] = _PALETTE[k % len(_PALETTE)]
+            k += 1
+    return out if names is None else {n: out[n] for n in names}
 
 
 def run_colors(runs: Sequence[RunData]) -> List[str]:
@@ -439,7 +459,7 @@ def zoom_window(t: np.ndarray, signals: Sequence[np.ndarray], width: float,
 
 
 def velocities_figure(runs: Sequence[RunData], path: Path, title: str = "",
-                      t_settle: float = 20.0, zoom_width: float = 0.5) -> Path:
+                      t_settle: float = T_SETTLE, zoom_width: float = 0.5) -> Path:
     """(a) ``v`` [m/s] and (b) ``omega`` [rad/s] of every robot, one column per run,
     and a zoom column: for ``v`` the window where the runs' chattering differs most
     (one run: where it moves most), for ``omega`` the window of largest total

@@ -39,7 +39,7 @@ def variable_table(variables) -> List[str]:
 def fmu_info_lines(target: str, fmu_dir: Optional[Path]) -> List[str]:
     cache = FmuCache()
     try:
-        path = resolve_fmu(target, fmu_dir, target, cache)
+        path = resolve_fmu(target, fmu_dir=fmu_dir, where=target, cache=cache)
         md = cache.model_description(path, target)
         itf = interface_of(target, fmu_dir, cache, target, "fmu")
     finally:
@@ -72,7 +72,7 @@ def network_info_lines(net: Network, fmu_dir: Optional[Path],
                        algebraic_loops: str = "refuse") -> List[str]:
     cache = FmuCache()
     try:
-        itfs = interfaces_of(net, fmu_dir, cache)
+        itfs = interfaces_of(net, fmu_dir=fmu_dir, cache=cache)
     finally:
         cache.close()
     p = plan(net, itfs, algebraic_loops)

@@ -4,18 +4,21 @@
 
 1. removes the temporary folders of runs killed earlier (``store.remove_stale_temp_dirs``);
 2. takes the output folder (``store.OutputFolder``: checked, locked, one run at a time);
-3. runs the master with a ``DiskObserver``: before the first row it refuses a run over
-   ``max_rows`` rows or larger than the disk's free space, then it streams the chosen
-   columns to ``results.csv`` (or Parquet, NPZ) and keeps the metrics' columns on disk,
-   so memory stays flat whatever the run's length;
+3. runs the master, on a copy of the caller's options, with a ``DiskObserver``: before
+   the first row it refuses a run over ``max_rows`` rows or larger than the disk's free
+   space, then it streams the chosen columns to ``results.csv`` (or Parquet, NPZ) and
+   keeps on disk the columns the network's annotations read (``kept_columns``: a
+   formation's metrics), so memory stays flat whatever the run's length;
 4. whatever ended the run (its end, a failure, SIGINT, SIGTERM, SIGHUP), renames the
-   results into place, computes the metrics from every row, and writes
-   ``summary.json`` (and ``strings.csv`` for String outputs) through temporary names.
+   results into place, computes the summary from every row (``results.summary``: the
+   run's facts and each annotation's part), and writes ``summary.json`` (and
+   ``strings.csv`` for String outputs) through temporary names.
 
 Signals that arrive while the results are written are kept until they are complete.
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
 from dataclasses import dataclass, field
@@ -23,7 +26,8 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from ..errors import OrchestratorError, SimulationError
-from ..analysis.metrics import T_SETTLE, metric_columns
+from ..fmi.units import fmu_logger
+from ..networks.network import annotation_kind
 from .master import RunOptions, simulate
 from .observers import Observer, RunInfo
 from .recorder import DiskRecorder
@@ -70,24 +74,26 @@ class DiskObserver(Observer):
 
 def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOptions] = None,
              output: Optional[OutputOptions] = None,
-             t_settle: float = T_SETTLE, files: Optional[Dict[str, str]] = None,
+             t_settle: Optional[float] = None, files: Optional[Dict[str, str]] = None,
              ) -> Tuple[RunResult, dict, Optional[SimulationError]]:
     """Run ``net`` into the folder ``out``; ``(result, summary, error)`` where
     ``error`` is the ``SimulationError`` of a run that failed or was stopped (its rows
     and summary are written all the same, and ``files``, name -> text, beside them).
-    Bad input raises before anything runs."""
+    ``t_settle`` goes to the summary (``results.summary``). ``options`` is not
+    changed. Bad input raises before anything runs."""
     options = options or RunOptions()
     output = output or OutputOptions()
     remove_stale_temp_dirs()
     with stop_signals() as stop, OutputFolder(out, force) as folder, \
             _MessageLog(folder) as messages:
-        cols = metric_columns(net.formation) if net.formation is not None else []
+        cols = [c for name, value in net.annotations.items()
+                for c in annotation_kind(name).kept_columns(value)]
         disk = DiskObserver(folder, output, cols)
-        options.observers = list(options.observers) + [disk]
-        options.keep_rows = False
+        ours = dataclasses.replace(options, observers=[*options.observers, disk],
+                                   keep_rows=False)
         error: Optional[SimulationError] = None
         try:
-            result = simulate(net, options=options)
+            result = simulate(net, ours)
         except BaseException as exc:
             if not isinstance(exc, SimulationError) or exc.result is None or (
                     disk.recorder is None):
@@ -135,7 +141,6 @@ class _MessageLog:
         self.folder, self.count = folder, 0
 
     def __enter__(self) -> "_MessageLog":
-        from ..fmi.units import fmu_logger
         self.tmp, fd = self.folder.create(LOG_FILE)
         self.fh = open(fd, "w", encoding="utf-8", errors="replace", closefd=True)
         self.logger = fmu_logger()
