@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from conftest import largest_prime_factor
-from orchestrator.analysis.paper import run_paper, worker_count
+from orchestrator.analysis.paper import run_paper
+from orchestrator.batch.pools import worker_count
 from orchestrator.errors import SimulationError
 from orchestrator.running.results import read_csv
 

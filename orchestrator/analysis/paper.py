@@ -2,11 +2,14 @@
 FMUs, Tables 2-3 beside the paper's numbers, Figures 4-9, chattering quantified and one
 animation per scenario.
 
-The runs go to worker processes (at most one per core and one per run), with one
-progress display over all of them. The metrics are computed from every row in memory;
-each run's folder (``runs/SCENARIO-CONTROLLER/``, readable by ``formation-cosim plot``
-and ``animate``) keeps by default only the columns the figures and the animation use,
-every ``RECORD_EVERY``-th row (``record="all"``: every output at every step).
+The four runs go to the engine of many runs (``orchestrator.batch``): worker processes,
+at most one per core and one per run, with one progress display over all of them. The
+output folder is locked for the whole job, so a second ``paper`` into it is refused
+while the first runs. Each run is written as ``formation-cosim run`` writes one, into
+``runs/SCENARIO-CONTROLLER/`` (readable by ``formation-cosim plot`` and ``animate``):
+streamed to disk, its metrics from every row, and by default only the columns the
+figures and the animation use, every ``RECORD_EVERY``-th row (``record="all"``: every
+output at every step).
 
 Ctrl-C or SIGTERM stops the workers at a step boundary; the runs finished and the rows
 computed so far are kept, and the tables and figures are made of what exists. A run
@@ -15,16 +18,12 @@ ends in one line and a non-zero exit, after everything has been written.
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
-import os
 import signal
-import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import List, Optional
 
 import numpy as np
 
@@ -34,7 +33,7 @@ from ..errors import OrchestratorError, RunInterrupted, SimulationError
 from .metrics import T_SETTLE
 
 __all__ = ["run_paper", "tables_markdown", "PAPER_TABLES", "SCENARIOS", "CONTROLLER_RUNS",
-           "RECORD_EVERY", "figure_columns", "worker_count"]
+           "RECORD_EVERY", "figure_columns", "record_options"]
 
 log = logging.getLogger(__name__)
 
@@ -58,109 +57,70 @@ TITLES = {"kinematic": "pure kinematic", "disturbed": "kinematic with disturbanc
 NUMBERS = {"kinematic": (4, 5, 6), "disturbed": (7, 8, 9)}
 
 
-def figure_columns(formation: dict, columns: List[str]) -> List[str]:
+def figure_columns(formation: dict, columns: Optional[List[str]] = None) -> List[str]:
     """The recorded columns the figures and the animation use: the reference's and
-    every robot's pose, each controller's ``v, omega, e_L, e_Psi, guard_hits``."""
+    every robot's pose, each controller's ``v, omega, e_L, e_Psi, guard_hits``; of
+    ``columns`` those it has (all without)."""
     want = [f"{formation['reference']}.{v}" for v in ("x", "y")]
     robots = [formation["leader"], *formation["followers"]]
     want += [f"{r}.{v}" for r in robots for v in ("x", "y", "theta")]
     want += [f"{formation['controllers'][r]}.{v}" for r in robots
              for v in ("v", "omega", "e_L", "e_Psi", "guard_hits")]
-    return [c for c in want if c in columns]
+    return want if columns is None else [c for c in want if c in columns]
 
 
 # ------------------------------------------------------------------------- workers
 
-_WORKER: Dict[str, object] = {"stop": None, "report": None}
-
-
-def _init_worker(stop_event, queue) -> None:
-    """In each worker: stop when the parent sets ``stop_event`` (checked at every
-    progress report, i.e. at a step boundary); a SIGTERM to the worker does the same;
-    Ctrl-C reaches the worker's run through the master's own handler."""
-    _WORKER["stop"] = stop_event
-    _WORKER["report"] = lambda i, k, n: queue.put((i, k, n))
-    signal.signal(signal.SIGINT, signal.SIG_IGN)        # the master's run handles it
-    signal.signal(signal.SIGTERM, lambda *_: stop_event.set())
-
-
-def _progress_for(index: int):
-    stop, report = _WORKER["stop"], _WORKER["report"]
-
-    def progress(k, n):
-        if report is not None:
-            report(index, k, n)
-        if stop is not None and stop.is_set():
-            from ..running.signals import active
-            request = active()
-            if request is None:
-                raise KeyboardInterrupt
-            request.request(signal.SIGTERM)   # the master stops at the next step, rows kept
-    return progress
+def record_options(formation: dict, record: str = "figures"):
+    """What each run of ``paper`` and ``compare`` writes (``running.job.OutputOptions``):
+    ``record="figures"``: the figures' columns, every ``RECORD_EVERY``-th row (and the
+    last); ``"all"``: every output at every step. The guard counters are taken by a
+    pattern, so a controller without one is recorded all the same."""
+    from ..running.job import OutputOptions
+    if record == "all":
+        return OutputOptions()
+    want = [c for c in figure_columns(formation) if not c.endswith(".guard_hits")]
+    return OutputOptions(variables=want + ["*.guard_hits"], interval=RECORD_EVERY)
 
 
 def _one_run(task: dict) -> dict:
-    """Worker: one scenario x controller; writes its run folder and returns the
-    summary and the columns the figures need (every row)."""
+    """Worker: one scenario x controller into its run folder (``batch.engine.run_one``);
+    returns the summary and the columns the figures need (every row)."""
+    from ..batch.engine import run_one
+    from ..batch.pools import step_reporter, stopping
     from ..networks.formation import preset
-    from ..running.master import simulate
-    from ..running.results import summary, write_csv, write_summary
+    from ..running.master import RunOptions
     from .plots import formation_info, formation_json, FORMATION_FILE
     scen, ctrl = task["scenario"], task["controller"]
     base = {"scenario": scen, "controller": ctrl, "folder": f"runs/{scen}-{ctrl}"}
-    stop = _WORKER["stop"]
-    if stop is not None and stop.is_set():
+    if stopping():
         return dict(base, skipped=True)
     net = preset(scen, ctrl)
     net.experiment.stop, net.experiment.step = task["stop"], task["step"]
     for spec in net.blocks.values():         # --fmi 3: the blocks' FMI 3.0 FMU files
         spec.fmu = task.get("fmu_files", {}).get(spec.fmu, spec.fmu)
-    folder = Path(task["out"]) / base["folder"]
-    folder.mkdir(parents=True, exist_ok=True)
-    interrupted = False
-    error = None
-    try:
-        result = simulate(net, backend=task["backend"], fmu_dir=task["fmu_dir"],
-                          progress=_progress_for(task["index"]))
-    except RunInterrupted as exc:
-        result, interrupted = exc.result, True
-    except SimulationError as exc:
-        result, error = exc.result, str(exc)
-    except KeyboardInterrupt:
-        return dict(base, skipped=True)
     info = formation_info(net)
-    if result is None:           # failed before the first row
-        s = {"network": net.name, "status": "failed", "reason": error or "no rows",
-             "rows": 0, "wall_s": 0.0, "experiment": vars(net.experiment).copy()}
-        write_summary(s, folder / "summary.json")
-        return dict(base, summary=s, data=None, formation=info, interrupted=interrupted)
-    s = summary(result, net, task["t_settle"])
-    if task["record"] == "all":
-        kept = result
-    else:
-        cols = figure_columns(info, result.columns)
-        idx = [1 + result.columns.index(c) for c in cols]
-        rows = np.arange(0, len(result.rows), RECORD_EVERY)
-        if len(result.rows) and rows[-1] != len(result.rows) - 1:
-            rows = np.append(rows, len(result.rows) - 1)
-        kept = dataclasses.replace(result, rows=result.rows[np.ix_(rows, [0] + idx)],
-                                   columns=cols)
-    write_csv(kept, folder / "results.csv")
-    s["recorded"] = {"rows": int(len(kept.rows)), "columns": len(kept.columns),
-                     "every": 1 if task["record"] == "all" else RECORD_EVERY}
-    write_summary(s, folder / "summary.json")
-    (folder / FORMATION_FILE).write_text(formation_json(info), encoding="utf-8")
-    data = {"time": result.column("time")}
-    for c in figure_columns(info, result.columns):
-        data[c] = result.column(c)
-    return dict(base, summary=s, data=data, formation=info, interrupted=interrupted)
+    options = RunOptions(backend=task["backend"], fmu_dir=task["fmu_dir"],
+                         progress=step_reporter(task["index"]))
+    one = run_one(net, Path(task["out"]) / base["folder"], options=options,
+                  output=record_options(info, task["record"]), t_settle=task["t_settle"],
+                  force=task["force"], keep=figure_columns(info),
+                  files={FORMATION_FILE: formation_json(info)})
+    if one.summary is None:                  # refused before the first row
+        if one.interrupted:
+            return dict(base, skipped=True)
+        s = {"network": net.name, "status": "failed", "reason": one.error, "rows": 0,
+             "wall_s": 0.0, "experiment": vars(net.experiment).copy()}
+        return dict(base, summary=s, data=None, formation=info)
+    return dict(base, summary=one.summary, data=one.columns.data(), formation=info,
+                interrupted=one.interrupted)
 
 
 def _one_animation(task: dict) -> Optional[str]:
+    from ..batch.pools import stopping
     from .animate import animate_runs
     from .plots import RunData
-    stop = _WORKER["stop"]
-    if stop is not None and stop.is_set():
+    if stopping():
         return None
     runs = [RunData(d["data"], d["formation"], label=d["label"], stop=d["stop"])
             for d in task["runs"]]
@@ -170,120 +130,25 @@ def _one_animation(task: dict) -> Optional[str]:
 
 # -------------------------------------------------------------------------- parent
 
-class _Stopper:
-    """SIGINT and SIGTERM in the parent: remember the signal (a handler does nothing
-    else, so it cannot deadlock on a lock the main thread holds); the parent's loop then
-    sets ``ev_mp``, the event every worker checks at each step. ``is_set`` makes the
-    stopper itself the stop flag of runs done in the parent (``--jobs 1``)."""
-
-    def __init__(self) -> None:
-        import multiprocessing
-        self.signum, self.previous = None, {}
-        self.ev_mp = multiprocessing.get_context().Event()
-
-    def __enter__(self):
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self.previous[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def _handle(self, signum, frame) -> None:
-        if self.signum is None:
-            self.signum = signum
-
-    def is_set(self) -> bool:
-        return self.signum is not None
-
-    def __exit__(self, *exc) -> None:
-        for sig, handler in self.previous.items():
-            signal.signal(sig, handler)
-
-
-def worker_count(jobs: Optional[int], n_tasks: int) -> int:
-    """Processes for ``n_tasks`` runs: ``jobs`` (default: the cores), capped at the
-    number of cores and of runs."""
-    cores = os.cpu_count() or 1
-    if jobs is not None and jobs < 1:
-        raise OrchestratorError(f"paper: --jobs {jobs}: give 1 or more processes")
-    capped = min(jobs or cores, cores, n_tasks)
-    if jobs and capped < jobs:
-        log.info("paper: --jobs %d capped at %d (%d runs, %d cores)", jobs, capped,
-                 n_tasks, cores)
-    return capped
-
-
-def _run_all(tasks: List[dict], jobs: int, bar, stopper) -> List[dict]:
-    """Run ``tasks``; ``bar`` shows the steps of all of them."""
-    import multiprocessing
-    steps = {t["index"]: int(round((t["stop"]) / t["step"])) for t in tasks}
-    done = {i: 0 for i in steps}
-    total = sum(steps.values())
-
-    def report(i, k, n):
-        done[i], steps[i] = k, n
-        bar.update(sum(done.values()), sum(steps.values()))
-
-    bar.update(0, total)
-    if jobs == 1:
-        _WORKER.update(stop=stopper, report=report)
-        out = []
-        try:
-            for t in tasks:
-                out.append(_one_run(t))
-                if out[-1].get("interrupted") and stopper.signum is None:
-                    stopper.signum = signal.SIGINT     # the master's handler took it
-        finally:
-            _WORKER.update(stop=None, report=None)
-        return out
-    ctx = multiprocessing.get_context()
-    queue = ctx.Queue()
-    results: Dict[int, dict] = {}
-    listening = threading.Event()
-    listening.set()
-
-    def listen():
-        while listening.is_set():
-            try:
-                i, k, n = queue.get(timeout=0.2)
-            except Exception:  # noqa: BLE001 - queue.Empty, or closed at the end
-                continue
-            report(i, k, n)
-
-    listener = threading.Thread(target=listen, daemon=True)
-    listener.start()
-    pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_init_worker,
-                               initargs=(stopper.ev_mp, queue))
-    try:
-        futures = {pool.submit(_one_run, t): t for t in tasks}
-        pending = set(futures)
-        deadline = None
-        while pending:
-            finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-            for f in finished:
-                t = futures[f]
-                try:
-                    results[t["index"]] = f.result()
-                except Exception as exc:  # noqa: BLE001 - a worker died: say which run
-                    results[t["index"]] = {"scenario": t["scenario"],
-                                           "controller": t["controller"],
-                                           "folder": f"runs/{t['scenario']}-{t['controller']}",
-                                           "error": f"{type(exc).__name__}: {exc}"}
-            if any(r.get("interrupted") for r in results.values()) and stopper.signum is None:
-                stopper.signum = signal.SIGINT         # Ctrl-C reached a worker only
-            if stopper.signum is not None:
-                stopper.ev_mp.set()
-                deadline = deadline or time.monotonic() + 30.0
-                if time.monotonic() > deadline:     # a worker does not stop: end it
-                    for child in multiprocessing.active_children():
-                        child.terminate()
-                    break
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        listening.clear()
-        listener.join(timeout=2.0)
-    return [results.get(t["index"], {"scenario": t["scenario"], "controller": t["controller"],
-                                     "folder": f"runs/{t['scenario']}-{t['controller']}",
-                                     "skipped": True}) for t in tasks]
+def _run_all(tasks: List[dict], jobs: int, bar):
+    """Run ``tasks`` on the engine of many runs; ``bar`` shows the steps of all of
+    them. ``(results in task order, the engine's Done)``."""
+    from ..batch.engine import StepTally, run_many
+    from ..batch.pools import local_pool
+    tally = StepTally(bar, {t["index"]: int(round(t["stop"] / t["step"])) for t in tasks})
+    with local_pool(jobs, tally) as pool:
+        done = run_many(_one_run, tasks, pool)
+    out = []
+    for t in tasks:
+        r = done.results.get(t["index"])
+        base = {"scenario": t["scenario"], "controller": t["controller"],
+                "folder": f"runs/{t['scenario']}-{t['controller']}"}
+        if r is None:
+            r = dict(base, skipped=True)
+        elif isinstance(r, BaseException):       # a worker died: say which run
+            r = dict(base, error=f"{type(r).__name__}: {r}")
+        out.append(r)
+    return out, done
 
 
 def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool = False,
@@ -293,10 +158,12 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
     """Run the four co-simulations and write tables, figures and animations to ``out``;
     return the summary. ``fmi="3"``: the blocks run as FMI 3.0 FMUs (built into
     ``fmus/build/fmi3``). Raise ``SimulationError`` (after writing) when a run failed or
-    a metric could not be computed, ``RunInterrupted`` when stopped by a signal."""
+    a metric could not be computed, ``RunInterrupted`` when stopped by a signal; a
+    second job into an ``out`` in use is refused (``running.store.OutputFolder``)."""
     from fmus.build import build_fmus
+    from ..batch.pools import worker_count
     from ..progress import Progress
-    from ..running.results import prepare_out_dir, write_summary
+    from ..running.store import OutputFolder
     if record not in ("figures", "all"):
         raise OrchestratorError(f"paper: record = {record!r}: use figures or all")
     if animation not in ("gif", "mp4", "none"):
@@ -311,42 +178,47 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
             raise OrchestratorError(f"paper: --{name} {value}: give a positive number of "
                                     "seconds")
     started = time.perf_counter()
-    out = prepare_out_dir(out, force)
-    fmu_dir, fmu_files = None, {}
-    if backend == "fmu":
-        paths = build_fmus(fmi=fmi)
-        fmu_dir = next(iter(paths.values())).parent
-        if str(fmi) != "2":
-            fmu_files = {name: str(path) for name, path in paths.items()}
-    tasks = [dict(index=n, scenario=s, controller=c, stop=stop, step=step, out=str(out),
-                  t_settle=t_settle, backend=backend, fmu_dir=fmu_dir, record=record,
-                  fmu_files=fmu_files)
-             for n, (s, c) in enumerate((s, c) for s in SCENARIOS for c in CONTROLLER_RUNS)]
-    jobs = worker_count(jobs, len(tasks))
-    bar = Progress(unit="step", desc=f"paper ({len(tasks)} runs)") if not quiet else _NoProgress()
-    with _Stopper() as stopper:
+    with OutputFolder(out, force) as folder:
+        out = folder.path
+        fmu_dir, fmu_files = None, {}
+        if backend == "fmu":
+            paths = build_fmus(fmi=fmi)
+            fmu_dir = next(iter(paths.values())).parent
+            if str(fmi) != "2":
+                fmu_files = {name: str(path) for name, path in paths.items()}
+        tasks = [dict(index=n, scenario=s, controller=c, stop=stop, step=step, out=str(out),
+                      t_settle=t_settle, backend=backend, fmu_dir=fmu_dir, record=record,
+                      fmu_files=fmu_files, force=force)
+                 for n, (s, c) in enumerate((s, c) for s in SCENARIOS
+                                            for c in CONTROLLER_RUNS)]
+        jobs = worker_count(jobs, len(tasks))
+        bar = Progress(unit="step", desc=f"paper ({len(tasks)} runs)") if not quiet \
+            else _NoProgress()
         try:
-            results = _run_all(tasks, jobs, bar, stopper)
+            results, done = _run_all(tasks, jobs, bar)
         finally:
             bar.close()
+        signum = done.signum
+        if signum is None and any(r.get("interrupted") for r in results):
+            signum = signal.SIGINT                 # Ctrl-C reached a worker only
         summary = _summarize(results, out, stop, step, t_settle, backend, record)
-        if stopper.signum is None:
+        if signum is None:
             summary["figures"] = _figures(results, out, fmt, stop, t_settle)
-            if animation != "none" and stopper.signum is None:
-                summary["animations"] = _animations(results, out, stop, animation, jobs,
-                                                    stopper)
+            if animation != "none":
+                summary["animations"], signum = _animations(results, out, stop, animation,
+                                                            jobs)
         summary["wall_s_total"] = round(time.perf_counter() - started, 3)
-        summary["problems"] = _problems(summary, stopper.signum)
-        write_summary(summary, out / "summary.json")
-        (out / "tables.md").write_text(tables_markdown(summary), encoding="utf-8")
+        summary["problems"] = _problems(summary, signum)
+        folder.write_json("summary.json", summary)
+        folder.write_text("tables.md", tables_markdown(summary))
     if not quiet:
         print((out / "tables.md").read_text(encoding="utf-8"))
         size = sum(p.stat().st_size for p in out.rglob("*") if p.is_file())
         print(f"wrote {out} in {summary['wall_s_total']:.1f} s ({size / 1e6:.1f} MB)")
-    if stopper.signum is not None:
-        exc = RunInterrupted(f"paper: stopped by {signal.Signals(stopper.signum).name}; "
+    if signum is not None:
+        exc = RunInterrupted(f"paper: stopped by {signal.Signals(signum).name}; "
                              f"{_kept(summary)} kept in {out}")
-        exc.exit_code = 128 + int(stopper.signum)
+        exc.exit_code = 128 + int(signum)
         raise exc
     if summary["problems"]:
         first = summary["problems"][0]
@@ -431,8 +303,11 @@ def _figures(results, out: Path, fmt: str, stop: float, t_settle: float) -> List
     return names
 
 
-def _animations(results, out: Path, stop: float, kind: str, jobs: int, stopper) -> List[str]:
-    """One animation per scenario, both controllers side by side, drawn in parallel."""
+def _animations(results, out: Path, stop: float, kind: str, jobs: int):
+    """One animation per scenario, both controllers side by side, drawn in parallel on
+    the engine of many runs: ``(names, signal)``, the signal that stopped it or None."""
+    from ..batch.engine import run_many
+    from ..batch.pools import local_pool
     tasks = []
     for scen in SCENARIOS:
         runs = _run_data(results, scen)
@@ -446,15 +321,13 @@ def _animations(results, out: Path, stop: float, kind: str, jobs: int, stopper) 
                       "speed": max(1.0, span / 16.0),     # about 16 s of animation
                       "title": f"{TITLES[scen].capitalize()}: formation"})
     if not tasks:
-        return []
-    n = min(jobs, len(tasks))
-    if n == 1:
-        return [x for x in (_one_animation(t) for t in tasks) if x]
-    import multiprocessing
-    ctx = multiprocessing.get_context()
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker,
-                             initargs=(stopper.ev_mp, ctx.Queue())) as pool:
-        return [x for x in pool.map(_one_animation, tasks) if x]
+        return [], None
+    with local_pool(min(jobs, len(tasks))) as pool:
+        done = run_many(_one_animation, tasks, pool)
+    for r in done.results.values():
+        if isinstance(r, BaseException):
+            raise r
+    return [done.results[i] for i in sorted(done.results) if done.results[i]], done.signum
 
 
 def _window_empty(summary) -> bool:

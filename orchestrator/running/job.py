@@ -71,11 +71,13 @@ class DiskObserver(Observer):
 def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOptions] = None,
              output: Optional[OutputOptions] = None,
              t_settle: float = T_SETTLE, files: Optional[Dict[str, str]] = None,
-             ) -> Tuple[RunResult, dict, Optional[SimulationError]]:
+             pieces: bool = True) -> Tuple[RunResult, dict, Optional[SimulationError]]:
     """Run ``net`` into the folder ``out``; ``(result, summary, error)`` where
     ``error`` is the ``SimulationError`` of a run that failed or was stopped (its rows
     and summary are written all the same, and ``files``, name -> text, beside them).
-    Bad input raises before anything runs."""
+    Bad input raises before anything runs. ``pieces``: the metrics read each column
+    in pieces, so memory stays flat whatever the run's length; ``False``: each column
+    whole, as the many-run jobs (``orchestrator.batch``) always summed them."""
     options = options or RunOptions()
     output = output or OutputOptions()
     remove_stale_temp_dirs()
@@ -100,7 +102,8 @@ def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOption
         rec = disk.recorder
         try:
             result.reader = _missing_as_metrics_error(rec.column)
-            result.chunks = _missing_as_metrics_error(rec.chunks)
+            if pieces:
+                result.chunks = _missing_as_metrics_error(rec.chunks)
             s = summary(result, net, t_settle)
             s["results"] = rec.file.name
             s["rows_written"] = rec.kept
