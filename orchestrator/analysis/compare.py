@@ -1,5 +1,8 @@
-"""``formation-cosim compare``: every controller in every scenario, through FMUs, in
-parallel processes; ``compare.md``, ``compare.json`` and the trade-off figure.
+"""``formation-cosim compare``: every controller in every scenario, through FMUs, on the
+engine of many runs (``orchestrator.batch``: parallel processes, one progress display,
+Ctrl-C and SIGTERM stop at a step); ``compare.md``, ``compare.json``, the trade-off
+figure, and each run's folder ``runs/SCENARIO-CONTROLLER/`` written as ``paper`` writes
+its runs (the figures' columns every 10th row; ``formation-cosim plot`` reads it).
 
 Each run is the paper's wedge with the controller under test in the three followers'
 slots (the leader keeps its AFSBSMC, so every controller follows the same leader).
@@ -15,17 +18,15 @@ Per controller and scenario, over the followers ``j, k, l``:
 """
 from __future__ import annotations
 
-import json
 import logging
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ..errors import NetworkError, SimulationError
+from ..errors import NetworkError, RunInterrupted
 from .metrics import T_SETTLE, chattering, rms
 
 __all__ = ["run_compare", "compare_metrics", "prebuild", "compare_markdown", "default_controllers",
@@ -80,25 +81,35 @@ def compare_metrics(column, followers: Sequence[str], t_settle: float = T_SETTLE
     return m
 
 
-def _one_run(task) -> dict:
-    """Worker: one controller in one scenario through FMUs."""
-    label, ref, scenario, stop, step, t_settle = task
+def _one_run(task: dict) -> dict:
+    """Worker: one controller in one scenario through FMUs, into its run folder
+    (``batch.engine.run_one``, recorded as ``paper`` records its runs)."""
+    from ..batch.engine import run_one
+    from ..batch.pools import step_reporter
     from ..networks.formation import preset
-    from ..running.master import simulate
-    net = preset(scenario, ref)
-    net.experiment.stop, net.experiment.step = stop, step
+    from ..running.master import RunOptions
+    from .paper import record_options
+    from .plots import FORMATION_FILE, formation_info, formation_json
+    net = preset(task["scenario"], task["block"])
+    net.experiment.stop, net.experiment.step = task["stop"], task["step"]
+    followers = list(net.formation.followers)
+    info = formation_info(net)
+    need = [f"{f}_ctrl.{v}" for f in followers for v in ("e_L", "e_Psi", "v", "omega")]
     started = time.perf_counter()
-    try:
-        result = simulate(net, backend="fmu")
-        status, reason = result.status, result.reason
-    except SimulationError as exc:
-        result, status, reason = exc.result, "failed", str(exc)
-    run = {"controller": label, "block": ref, "scenario": scenario, "status": status,
-           "reason": reason, "wall_s": round(time.perf_counter() - started, 3)}
-    if result is not None and len(result.rows) > 1:
-        run["rows"] = int(len(result.rows))
-        run["metrics"] = compare_metrics(result.column, list(net.formation.followers),
-                                         t_settle)
+    one = run_one(net, Path(task["out"]) / task["folder"],
+                  options=RunOptions(backend="fmu", progress=step_reporter(task["index"])),
+                  output=record_options(info), t_settle=task["t_settle"],
+                  force=task["force"], keep=need, files={FORMATION_FILE: formation_json(info)})
+    s = one.summary or {}
+    run = {"controller": task["label"], "block": task["block"], "scenario": task["scenario"],
+           "status": "failed" if one.error else s.get("status", "failed"),
+           "reason": one.error or s.get("reason", ""),
+           "folder": task["folder"] if one.summary else None,
+           "wall_s": round(time.perf_counter() - started, 3)}
+    rows = int(s.get("rows", 0))
+    if rows > 1:
+        run["rows"] = rows
+        run["metrics"] = compare_metrics(one.columns.column, followers, task["t_settle"])
     else:
         run["rows"], run["metrics"] = 0, None
     return run
@@ -141,9 +152,14 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
                 scenarios: Optional[Sequence[str]] = None, stop: float = 160.0,
                 step: float = 0.005, t_settle: float = T_SETTLE, jobs: Optional[int] = None,
                 force: bool = False, fmt: str = "png", quiet: bool = False) -> dict:
-    """Run every controller in every scenario and write the comparison into ``out``."""
+    """Run every controller in every scenario on the engine of many runs
+    (``orchestrator.batch``) and write the comparison into ``out``, which is locked for
+    the whole job; each run's folder is ``out/runs/SCENARIO-CONTROLLER/``."""
+    from ..batch.engine import StepTally, run_many, safe_name
+    from ..batch.pools import local_pool
     from ..networks.formation import PRESETS
-    from ..running.results import prepare_out_dir, write_summary
+    from ..progress import Progress
+    from ..running.store import OutputFolder
     started = time.perf_counter()
     labels = _labels(list(controllers) if controllers else default_controllers())
     scenarios = list(scenarios) if scenarios else list(SCENARIOS)
@@ -156,29 +172,61 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
     if not 0.0 <= t_settle < stop:
         raise NetworkError(f"compare: --t-settle {t_settle:g} s must be in [0, --stop "
                            f"{stop:g} s): the chattering is measured over [t_settle, stop]")
-    out = prepare_out_dir(out, force)
-    prebuild(list(labels.values()))
-    tasks = [(label, ref, s, stop, step, t_settle) for s in scenarios
-             for label, ref in labels.items()]
-    jobs = max(1, min(jobs or (os.cpu_count() or 1), len(tasks)))
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            runs = list(pool.map(_one_run, tasks))
-    else:
-        runs = [_one_run(t) for t in tasks]
-    summary = {"controllers": labels, "scenarios": scenarios,
-               "experiment": {"start": 0.0, "stop": stop, "step": step},
-               "t_settle": t_settle, "settle": {"L": SETTLE_L, "Psi": SETTLE_PSI},
-               "jobs": jobs, "runs": runs}
-    summary["figure"] = _tradeoff_figure(runs, out / f"tradeoff.{fmt}").name
-    summary["wall_s_total"] = round(time.perf_counter() - started, 3)
-    write_summary(summary, out / "compare.json")
-    (out / "compare.md").write_text(compare_markdown(summary), encoding="utf-8")
+    with OutputFolder(out, force) as folder:
+        out = folder.path
+        prebuild(list(labels.values()))
+        tasks = [dict(index=n, label=label, block=ref, scenario=s,
+                      stop=stop, step=step, t_settle=t_settle, out=str(out), force=force,
+                      folder=f"runs/{s}-{safe_name(label, 'controller')}")
+                 for n, (s, (label, ref)) in enumerate((s, lr) for s in scenarios
+                                                      for lr in labels.items())]
+        if len({t["folder"] for t in tasks}) < len(tasks):
+            raise NetworkError("compare --controllers: two controllers' names give one "
+                               "folder name; rename one class")
+        jobs = max(1, min(jobs or (os.cpu_count() or 1), len(tasks)))
+        bar = Progress(unit="step", desc=f"compare ({len(tasks)} runs)") if not quiet \
+            else _Silent()
+        tally = StepTally(bar, {t["index"]: int(round(stop / step)) for t in tasks})
+        try:
+            with local_pool(jobs, tally) as pool:
+                done = run_many(_one_run, tasks, pool)
+        finally:
+            bar.close()
+        runs = []
+        for t in tasks:
+            r = done.results.get(t["index"])
+            if r is None or isinstance(r, BaseException):
+                why = ("not started: the comparison was stopped" if r is None
+                       else f"{type(r).__name__}: {r}")
+                r = {"controller": t["label"], "block": t["block"], "scenario": t["scenario"],
+                     "status": "failed", "reason": why, "wall_s": 0.0, "rows": 0,
+                     "metrics": None}
+            runs.append(r)
+        summary = {"controllers": labels, "scenarios": scenarios,
+                   "experiment": {"start": 0.0, "stop": stop, "step": step},
+                   "t_settle": t_settle, "settle": {"L": SETTLE_L, "Psi": SETTLE_PSI},
+                   "jobs": jobs, "runs": runs}
+        summary["figure"] = _tradeoff_figure(runs, out / f"tradeoff.{fmt}").name
+        summary["wall_s_total"] = round(time.perf_counter() - started, 3)
+        folder.write_json("compare.json", summary)
+        folder.write_text("compare.md", compare_markdown(summary))
     if not quiet:
         print((out / "compare.md").read_text())
         print(f"wrote {out} in {summary['wall_s_total']:.1f} s ({len(runs)} runs, {jobs} "
               "processes)")
+    if done.signum is not None:
+        exc = RunInterrupted(f"compare: {done.describe()}; the runs finished are in {out}")
+        exc.exit_code = done.exit_code
+        raise exc
     return summary
+
+
+class _Silent:
+    def update(self, done, total=None):
+        pass
+
+    def close(self):
+        pass
 
 
 def _fmt(x, spec=".4f") -> str:
