@@ -151,12 +151,12 @@ def default_out_dir(net, args, root: Path = Path("results")) -> Path:
     an earlier run. The folder is created here, so two runs never share one."""
     import hashlib
     import json
-    import re
+    from .batch.engine import safe_name
     name = net.name
     controller = getattr(args, "controller", None)
     if controller and not name.endswith(f"-{controller}"):
         name = f"{name}-{controller}"
-    base = re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("._-")[:80] or "network"
+    base = safe_name(name)
     changes = {k: getattr(args, k, None) for k in
                ("swap", "set", "stop", "step", "backend", "stepping", "limit", "on_limit",
                 "algebraic_loops", "step_timeout")}

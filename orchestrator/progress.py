@@ -3,8 +3,10 @@ otherwise (a log file or a pipe gets one readable line every few seconds instead
 thousands of ``\\r`` updates).
 
 ``Progress(total, unit, desc)`` is updated with the amount done so far
-(``update(done)``) and closed once; it is silent for work shorter than ``delay``
-seconds, so quick runs print nothing.
+(``update(done)``, with a short ``note`` such as ``"2 failed"``) and closed once; it is
+silent for work shorter than ``delay`` seconds, so quick runs print nothing. It is the
+one display of every command: a run's steps, the steps of ``paper``'s and
+``compare``'s runs together, a study's runs.
 """
 from __future__ import annotations
 
@@ -34,6 +36,7 @@ class Progress:
         self.stream = stream if stream is not None else sys.stderr
         self.delay, self.every = delay, every
         self.done = 0
+        self.note = ""
         self._bar = None
         self._started = time.monotonic()
         self._last_line = None
@@ -42,7 +45,8 @@ class Progress:
         except (AttributeError, ValueError):
             self.tty = False
 
-    def update(self, done: int, total: Optional[int] = None) -> None:
+    def update(self, done: int, total: Optional[int] = None,
+               note: Optional[str] = None) -> None:
         if total is not None:
             self.total = total
         self.done = done
@@ -52,8 +56,16 @@ class Progress:
                 self._bar = tqdm(total=self.total, unit=self.unit, desc=self.desc or None,
                                  delay=self.delay, file=self.stream, leave=False,
                                  mininterval=0.5)
+            if total is not None and self._bar.total != total:
+                self._bar.total = total
+            if note is not None and note != self.note:
+                self._bar.set_postfix_str(note, refresh=False)
             self._bar.update(done - self._bar.n)
+            if note is not None:
+                self.note = note
             return
+        if note is not None:
+            self.note = note
         now = time.monotonic()
         if now - self._started < self.delay:
             return
@@ -69,7 +81,8 @@ class Progress:
             text = f"{head}{pct:3.0f}% ({self.done}/{self.total} {self.unit}s)"
         else:
             text = f"{head}{self.done} {self.unit}s"
-        print(f"{text}, {now - self._started:.0f} s", file=self.stream, flush=True)
+        note = f", {self.note}" if self.note else ""
+        print(f"{text}{note}, {now - self._started:.0f} s", file=self.stream, flush=True)
 
     def close(self) -> None:
         if self._bar is not None:

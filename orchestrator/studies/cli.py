@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-__all__ = ["add_arguments", "run_from_args", "study_from_args", "BUILTIN_STUDIES"]
+__all__ = ["add_arguments", "run_from_args", "study_from_args", "default_out",
+           "BUILTIN_STUDIES"]
 
 STUDIES_DIR = Path(__file__).resolve().parent / "builtin"
 
@@ -40,14 +41,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--on-limit", choices=["stop", "flag"], default=None,
                    help="a run passing a bound or lifting the b = 0 guard: stop it there, a "
                         "failed row (default), or flag it and go on (the flags column)")
-    p.add_argument("--name", default=None, help="the study's name (default: from BASE)")
+    p.add_argument("--name", default=None,
+                   help="the study's name (default: from BASE); its folder under results/ "
+                        "is the name made safe as run makes a network's name safe")
     p.add_argument("--workers", type=int, default=None,
                    help="worker processes of the local cluster (default: one per core)")
     p.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="an existing Dask scheduler, e.g. tcp://HOST:8786 (started with "
                         "`dask scheduler`, workers with `dask worker ADDRESS`)")
     p.add_argument("--out", "--output-dir", dest="out", default=None,
-                   help="output folder (default results/study-NAME)")
+                   help="output folder (default results/study-NAME; locked while the study "
+                        "runs)")
     p.add_argument("--resume", action="store_true",
                    help="continue the study in --out: skip the runs in its table")
     p.add_argument("--force", action="store_true",
@@ -66,7 +70,7 @@ def _shorthand_used(args) -> bool:
 
 def study_from_args(args):
     """The study the command line describes, or None (``--resume`` without one)."""
-    from .spec import (CONTROLLER, Factor, StudyError, _controllers, is_study_file,
+    from .spec import (CONTROLLER, Factor, StudyError, controller_choice, is_study_file,
                        load_study, parse_grid, parse_linspace, parse_random, resolve_base)
     target = args.study
     if target is None:
@@ -85,7 +89,7 @@ def study_from_args(args):
         study = Study(base=resolve_base(target, Path.cwd(), "study"),
                       name=Path(target).stem if target.endswith((".toml", ".ssp")) else target)
         if args.controller:
-            study.factors.append(Factor(CONTROLLER, _controllers(
+            study.factors.append(Factor(CONTROLLER, controller_choice(
                 args.controller.split(","), f"--controller {args.controller}")))
         study.factors += [parse_grid(t) for t in args.grid]
         study.factors += [parse_linspace(t) for t in args.linspace]
@@ -100,13 +104,20 @@ def study_from_args(args):
     return study
 
 
+def default_out(study, root: Path = Path("results")) -> Path:
+    """``results/study-NAME``, the name made safe as ``run`` makes a network's
+    (``batch.engine.safe_name``): no name leaves ``results/``."""
+    from ..batch.engine import safe_name
+    return root / f"study-{safe_name(study.name, 'study')}"
+
+
 def run_from_args(args) -> int:
     from .engine import run_study
     study = study_from_args(args)
     if args.out:
         out = Path(args.out)
     elif study is not None:
-        out = Path("results") / f"study-{study.name}"
+        out = default_out(study)
     else:
         from .spec import StudyError
         raise StudyError("--resume needs --out DIR: the folder of the study to continue")

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import logging
-import math
 import os
 import shutil
 import sys
@@ -32,7 +31,8 @@ from .spec import CONTROLLER, Run, Study, StudyError, apply, check_factors, expa
 from .table import (TABLE_CSV, TABLE_PARQUET, TableWriter, columns_for, flatten_summary,
                     read_journal, settling_times)
 
-__all__ = ["run_study", "execute", "base_networks", "tasks_of", "ShipFiles", "Outcome", "Progress", "STUDY_FILE"]
+__all__ = ["run_study", "execute", "base_networks", "tasks_of", "ShipFiles", "Outcome",
+           "STUDY_FILE"]
 
 log = logging.getLogger(__name__)
 
@@ -78,11 +78,12 @@ class ShipFiles(_PluginBase):
         partial = folder.with_name(folder.name + ".partial")
         if folder.is_dir():
             return
+        from ..files.atomic import write_bytes
         shutil.rmtree(partial, ignore_errors=True)
         partial.mkdir(parents=True)
         for name, data in self.files.items():
-            (partial / name).write_bytes(data)
-        os.replace(partial, folder)
+            write_bytes(partial / name, data, fsync=False)
+        os.replace(partial, folder)       # the folder whole: a rename, no helper for it
 
     def teardown(self, worker) -> None:
         shutil.rmtree(shipped_folder(worker.local_directory, self.digest), ignore_errors=True)
@@ -107,15 +108,23 @@ def execute(task: dict, fmu_dir: Optional[Path] = None) -> dict:
         quiet.setLevel(level)
 
 
+#: the scratch folders of runs on a worker: ``fcosim_run_<pid>_*`` (one left by a worker
+#: killed with SIGKILL is removed by the next run there)
+RUN_PREFIX = "fcosim_run_"
+
+
 def _execute(task: dict, fmu_dir: Optional[Path]) -> dict:
+    import tempfile
+    from ..batch.engine import run_one
     from ..errors import SimulationError
     from ..networks.network import Network
-    from ..running.master import simulate
-    from ..running.results import summary
+    from ..running.master import RunOptions
+    from ..running.store import remove_stale_temp_dirs
     started = time.perf_counter()
     row = {"run": task["run"], "hash": task["hash"], "sample": task["sample"],
            **task["values"], "status": "ok", "reason": ""}
     series = None
+    scratch = None
     try:
         net = Network.from_dict(task["net"], where=f"run {task['run']}")
         if task["fmus"] and fmu_dir is None:
@@ -127,88 +136,81 @@ def _execute(task: dict, fmu_dir: Optional[Path]) -> dict:
         if task["fmus"]:
             for inst, fname in task["shipped"].items():
                 net.blocks[inst].fmu = str(Path(fmu_dir) / fname)
-        result = None
-        try:
-            result = simulate(net, backend=task["backend"], fmu_dir=fmu_dir,
-                              on_limit=task["on_limit"])
-        except SimulationError as exc:
-            result = exc.result
-            row["status"], row["reason"] = "failed", str(exc)
-        if result is not None:
-            s = summary(result, net, task["t_settle"])
+        followers = list(net.formation.followers) if net.formation is not None else []
+        remove_stale_temp_dirs((RUN_PREFIX,))
+        scratch = Path(tempfile.mkdtemp(prefix=f"{RUN_PREFIX}{os.getpid()}_"))
+        one = run_one(net, scratch / "run", options=RunOptions(
+            backend=task["backend"], fmu_dir=fmu_dir, on_limit=task["on_limit"]),
+            output=_output(net, task["keep_rows"]), t_settle=task["t_settle"],
+            keep=[f"{f}_ctrl.{e}" for f in followers for e in ("e_L", "e_Psi")])
+        if one.error:
+            row["status"], row["reason"] = "failed", one.error
+        s = one.summary
+        if s is not None:
+            t = one.columns.column("time")
             row["flags"] = float(len(s.get("flags", [])))
-            row["t_end"] = float(result.rows[-1, 0]) if len(result.rows) else None
-            if net.formation is not None and len(result.rows):
-                followers = list(net.formation.followers)
-                row.update(flatten_summary(s, followers))
+            row["t_end"] = float(t[-1]) if len(t) else None
+            if net.formation is not None and s["rows"]:
+                metrics = {k: v for k, v in s.items() if k not in _ABOUT_FILES}
+                row.update(flatten_summary(metrics, followers))
                 row.update({f"settle.{k}": v for k, v in settling_times(
-                    result.column, followers, tuple(task["settle_band"])).items()})
-            if task["keep_rows"]:
-                series = (list(result.columns), result.rows.copy())
+                    one.columns.column, followers, tuple(task["settle_band"])).items()})
+            if task["keep_rows"] and s["rows"]:
+                series = (scratch / "run" / s["results"]).read_bytes()
     except Exception as exc:  # noqa: BLE001 - a failed run is a row, never a crash
         row["status"] = "failed"
         row["reason"] = str(exc) if isinstance(exc, (StudyError, SimulationError)) else (
             f"{type(exc).__name__}: {exc}")
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
     row["wall_s"] = time.perf_counter() - started
     return {"row": row, "series": series}
 
 
-# -- progress ------------------------------------------------------------------------------
-class Progress:
-    """Runs done, failed and left with an ETA: one line rewritten in place on a
-    terminal, plain lines (every 5 % or 30 s) otherwise."""
+#: what ``run_into`` adds to a summary about its files, not metrics of the run
+_ABOUT_FILES = {"results", "rows_written", "signal", "fmu_messages"}
 
-    def __init__(self, total: int, already: int, quiet: bool, stream=None) -> None:
-        self.total, self.already, self.quiet = total, already, quiet
+
+def _output(net, keep_rows: bool):
+    """What a study's run writes in its scratch folder: with ``--keep-rows`` every
+    output at every step (sent to the study's ``rows/``), else the time of its first and
+    last rows only (the row of the table is made from the metrics, from every row)."""
+    from ..running.job import OutputOptions
+    if keep_rows:
+        return OutputOptions()
+    exp = net.experiment
+    steps = int(round((exp.stop - exp.start) / exp.step)) if exp.step > 0 else 1
+    return OutputOptions(variables=["time"], interval=max(1, steps))
+
+
+# -- progress ------------------------------------------------------------------------------
+class _Runs:
+    """The study's progress: runs done and failed on the one progress display
+    (``orchestrator.progress.Progress``), and its messages (``say``)."""
+
+    def __init__(self, total: int, quiet: bool, stream=None, desc: str = "study") -> None:
+        from ..progress import Progress
+        self.total, self.quiet, self.already = total, quiet, 0
         self.stream = stream or sys.stderr
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.started = time.monotonic()
         self.done = self.failed = 0
-        self._last_line = 0.0
-        self._last_count = 0
+        self.bar = None if quiet else Progress(total, unit="run", desc=desc,
+                                               stream=self.stream)
 
     def say(self, text: str) -> None:
         if not self.quiet:
-            if self.tty:
-                self.stream.write("\r\033[K")
             print(text, file=self.stream, flush=True)
-
-    def line(self) -> str:
-        left = self.total - self.already - self.done
-        elapsed = time.monotonic() - self.started
-        eta = "?" if not self.done else _duration(elapsed / self.done * left)
-        return (f"{self.already + self.done}/{self.total} runs done, {self.failed} failed, "
-                f"{left} left, ETA {eta}")
 
     def update(self, failed: bool) -> None:
         self.done += 1
         self.failed += failed
-        if self.quiet:
-            return
-        now = time.monotonic()
-        if self.tty:
-            self.stream.write("\r\033[K" + self.line())
-            self.stream.flush()
-            return
-        step = max(1, (self.total - self.already) // 20)
-        if (self.done - self._last_count >= step or now - self._last_line >= 30.0
-                or self.already + self.done == self.total):
-            print(self.line(), file=self.stream, flush=True)
-            self._last_line, self._last_count = now, self.done
+        if self.bar is not None:
+            self.bar.update(self.already + self.done, self.total,
+                            note=f"{self.failed} failed")
 
     def close(self) -> None:
-        if self.tty and not self.quiet and self.done:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
-def _duration(s: float) -> str:
-    s = int(round(s))
-    if s < 60:
-        return f"{s}s"
-    if s < 3600:
-        return f"{s // 60}m{s % 60:02d}s"
-    return f"{s // 3600}h{(s % 3600) // 60:02d}m"
+        if self.bar is not None:
+            self.bar.close()
 
 
 # -- the client side -----------------------------------------------------------------------
@@ -223,7 +225,8 @@ def _prepare_out(study: Optional[Study], out: Path, resume: bool, force: bool) -
         return kept
     if study is None:
         raise StudyError(f"--resume: {out} holds no {STUDY_FILE}; give the study to run")
-    if out.exists() and any(out.iterdir()) and not resume:
+    from ..running.store import LOCK_NAME
+    if any(p.name != LOCK_NAME for p in out.iterdir()) and not resume:
         if not force:
             raise OutputExistsError(f"{out}: the output folder is not empty; pass --resume "
                                     "to continue the study in it, --force to start again, "
@@ -232,7 +235,6 @@ def _prepare_out(study: Optional[Study], out: Path, resume: bool, force: bool) -
             (out / name).unlink(missing_ok=True)
         shutil.rmtree(out / "rows", ignore_errors=True)
         shutil.rmtree(out / "figures", ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
     study.save(stored)
     return study
 
@@ -408,16 +410,30 @@ def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,
               plots: bool = True, on_row: Optional[Callable[[dict], None]] = None,
               stream=None) -> Outcome:
     """Run every run of ``study`` not yet in ``out``'s table; see the module docstring.
+    ``out`` is locked while the study runs (``running.store.OutputFolder``): a second
+    study into it is refused in one line.
 
     ``study=None`` with ``resume=True`` continues the study kept in ``out``."""
+    from ..running.store import OutputFolder
     started = time.monotonic()
-    out = Path(out)
-    study = _prepare_out(study, out, resume, force)
+    with OutputFolder(out, force=True, what="--out") as folder:
+        out = folder.path
+        study = _prepare_out(study, out, resume, force)
+        outcome = _run_locked(study, out, workers, scheduler, resume, keep_rows, quiet,
+                              fmu_dir, plots, on_row, stream)
+    outcome.wall_s = time.monotonic() - started
+    return outcome
+
+
+def _run_locked(study, out, workers, scheduler, resume, keep_rows, quiet, fmu_dir, plots,
+                on_row, stream) -> Outcome:
+    import tempfile
+    from ..files.atomic import write_bytes
     nets = base_networks(study)
     runs = expand(study)
     columns = columns_for([f.name for f in study.factors], next(iter(nets.values())).formation)
     header, kept = read_journal(out / TABLE_CSV)
-    progress = Progress(len(runs), 0, quiet, stream)
+    progress = _Runs(len(runs), quiet, stream, study.name)
     by_hash = {r.hash: r for r in runs}
     if kept and header != columns:
         raise StudyError(f"{out / TABLE_CSV}: its columns are not this study's; choose "
@@ -425,8 +441,9 @@ def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,
     stale = [r for r in kept if r["hash"] not in by_hash]
     kept = [r for r in kept if r["hash"] in by_hash]
     if stale:
-        TableWriter(out, columns, stale).close()
-        os.replace(out / TABLE_CSV, out / "stale.csv")
+        with tempfile.TemporaryDirectory(dir=out, prefix=".stale-") as tmp:
+            TableWriter(Path(tmp), columns, stale).close()
+            write_bytes(out / "stale.csv", (Path(tmp) / TABLE_CSV).read_bytes())
         progress.say(f"{len(stale)} rows of an older code version or study moved to "
                      f"{out / 'stale.csv'}")
     writer = TableWriter(out, columns, kept)
@@ -437,27 +454,29 @@ def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,
                      f"running the {len(todo)} left")
     outcome = Outcome(out, len(runs), progress.already, 0, 0, 0.0)
     try:
-        if todo:
-            _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
-                       keep_rows, fmu_dir, on_row)
-    except KeyboardInterrupt:
-        writer.finish()
-        raise RunInterrupted(f"interrupted: {len(writer.rows)} of {len(runs)} runs are in "
-                             f"{out / TABLE_CSV}; continue with --resume --out {out}") from None
+        signal = _run_tasks(study, todo, nets, writer, progress, outcome, workers,
+                            scheduler, keep_rows, fmu_dir, on_row) if todo else None
     finally:
         progress.close()
     writer.finish()
+    if signal is not None:
+        exc = RunInterrupted(f"{signal.describe()}: {len(writer.rows)} of {len(runs)} runs "
+                             f"are in {out / TABLE_CSV}; continue with --resume --out {out}")
+        exc.exit_code = signal.exit_code
+        raise exc
     outcome.failed = sum(1 for r in writer.rows if r["status"] != "ok")
     if plots:
         from .plots import study_figures
         outcome.figures = study_figures(study, writer.rows, out / "figures")
-    outcome.wall_s = time.monotonic() - started
     return outcome
 
 
 def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
-               keep_rows, fmu_dir, on_row) -> None:
-    from distributed import as_completed
+               keep_rows, fmu_dir, on_row):
+    """The runs ``todo`` on the engine of many runs over the study's Dask client;
+    the signal that stopped them, or None."""
+    from ..batch.engine import run_many
+    from ..batch.pools import DaskPool
     plugin, shipped = _shipping(study, nets, fmu_dir)
     digest = plugin.digest if plugin else None
     t = time.monotonic()
@@ -465,35 +484,33 @@ def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
         outcome.cluster_s = time.monotonic() - t
         t = time.monotonic()
         outcome.dashboard = _dashboard(client)
-        n_workers = len(client.scheduler_info().get("workers", {}))
+        pool = DaskPool(client, priority=lambda task: -task["run"])
         where = f"the cluster at {scheduler}" if scheduler else "a local cluster"
-        progress.say(f"{study.name}: {len(todo)} runs on {where} of {n_workers} workers"
+        progress.say(f"{study.name}: {len(todo)} runs on {where} of {pool.workers} workers"
                      + (f"; dashboard {outcome.dashboard}" if outcome.dashboard else ""))
-        futures = {}
-        for run in todo:
-            fut = client.submit(execute, _task(study, run, nets, digest, shipped, keep_rows),
-                                key=f"fcosim-run-{run.hash[:24]}", pure=False,
-                                priority=-run.run)
-            futures[fut.key] = (fut, run)
-        for fut, value in as_completed([f for f, _ in futures.values()], with_results=True,
-                                       raise_errors=False):
-            _, run = futures.pop(fut.key)
+
+        def done(i: int, value) -> None:
+            run = todo[i]
             if isinstance(value, BaseException):
                 row = _failed_row(run, f"the task failed on the cluster: "
                                        f"{type(value).__name__}: {value}")
                 series = None
             else:
                 row, series = value["row"], value["series"]
-            fut.release()
             if not writer.add(row):
-                continue
+                return
             if series is not None:
-                _write_series(writer.out, row["run"], *series)
+                _write_series(writer.out, row["run"], series)
             outcome.done += 1
             progress.update(row["status"] != "ok")
             if on_row is not None:
                 on_row(row)
+
+        tasks = [_task(study, run, nets, digest, shipped, keep_rows) for run in todo]
+        stopped = run_many(execute, tasks, pool, on_done=done,
+                           keys=[f"fcosim-run-{run.hash[:24]}" for run in todo])
         outcome.tasks_s = time.monotonic() - t
+    return stopped if stopped.signum is not None else None
 
 
 @contextmanager
@@ -521,9 +538,9 @@ def study_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
                 log.debug("closing %s: %s", type(closing).__name__, exc)
 
 
-def _write_series(out: Path, run: int, columns, rows) -> None:
-    from ..running.master import RunResult
-    from ..running.results import write_csv
+def _write_series(out: Path, run: int, data: bytes) -> None:
+    """A run's ``results.csv`` (``--keep-rows``) as ``rows/run-NNNNN.csv``."""
+    from ..files.atomic import write_bytes
     folder = out / "rows"
     folder.mkdir(exist_ok=True)
-    write_csv(RunResult(rows, columns), folder / f"run-{run:05d}.csv")
+    write_bytes(folder / f"run-{run:05d}.csv", data, fsync=False)

@@ -63,7 +63,8 @@ from ..networks.network import Network, split_ref
 
 __all__ = ["Factor", "Study", "Run", "StudyError", "load_study", "parse_grid",
            "parse_linspace", "parse_random", "controller_names", "expand", "apply",
-           "check_factors", "code_version", "QUANTITIES", "CONTROLLER", "BACKENDS"]
+           "check_factors", "code_version", "QUANTITIES", "CONTROLLER", "BACKENDS",
+           "MAX_RUNS", "controller_choice", "check_size"]
 
 CONTROLLER = "controller"
 BACKENDS = ("fmu", "inprocess")
@@ -81,6 +82,9 @@ _OFFSETS = {"dx0": "x0", "dy0": "y0", "dtheta0": "theta0"}
 _STUDY_KEYS = {"name", "base", "stop", "step", "backend", "seed", "samples", "t_settle",
                "settle_band", "on_limit", "description"}
 ON_LIMIT = ("stop", "flag")
+#: the most runs one study may have: a study larger than this is refused before its
+#: runs are listed (each run's own rows are bound as ``run``'s are, ``--max-rows``)
+MAX_RUNS = 100_000
 
 
 class StudyError(NetworkError):
@@ -212,6 +216,15 @@ class Study:
         if not all(b > 0 for b in self.settle_band):
             raise StudyError(f"{where}: settle_band = {list(self.settle_band)}: both "
                              "bands must be > 0")
+        check_size(self.size, where)
+
+    @property
+    def size(self) -> int:
+        """The number of runs: the grid's points times the draws, counted, not listed."""
+        n = self.samples if self.randoms else 1
+        for f in self.grid:
+            n *= len(f.values)
+        return n
 
     @property
     def grid(self) -> List[Factor]:
@@ -220,6 +233,14 @@ class Study:
     @property
     def randoms(self) -> List[Factor]:
         return [f for f in self.factors if f.random]
+
+
+def check_size(runs: int, where: str) -> None:
+    """Refuse, in one line, a study of more than ``MAX_RUNS`` runs."""
+    if runs > MAX_RUNS:
+        shown = f"{runs}" if runs < 10**15 else f"{float(runs):.3g}"
+        raise StudyError(f"{where}: {shown} runs, over the limit of {MAX_RUNS} a study may "
+                         "have; take fewer values or samples, or split the study")
 
 
 def _number(value, where: str) -> float:
@@ -247,7 +268,7 @@ def _factor_from_toml(name: str, spec, where: str) -> Factor:
         if not isinstance(spec, list) or not all(isinstance(v, str) for v in spec):
             raise StudyError(f"{where}: the controller factor is \"all\" or a list of "
                              f"names ({', '.join(controller_names())})")
-        return Factor(CONTROLLER, _controllers(spec, where))
+        return Factor(CONTROLLER, controller_choice(spec, where))
     if isinstance(spec, list):
         return Factor(name, _distinct([_number(v, where) for v in spec], where))
     if isinstance(spec, dict) and len(spec) == 1:
@@ -266,12 +287,12 @@ def _factor_from_toml(name: str, spec, where: str) -> Factor:
 
 
 def _distinct(values: Sequence[Value], where: str) -> Tuple[Value, ...]:
-    seen = []
+    seen = set()
     for v in values:
         if v in seen:
             raise StudyError(f"{where}: the value {v!r} is given twice; every run is a "
                              "distinct point")
-        seen.append(v)
+        seen.add(v)
     return tuple(values)
 
 
@@ -284,6 +305,7 @@ def _linspace(lo: float, hi: float, n, where: str) -> Tuple[float, ...]:
     if isinstance(n, bool) or not isinstance(n, (int, float)) or n != int(n) or n < 1:
         raise StudyError(f"{where}: linspace count N = {n!r} must be a whole number >= 1")
     n = int(n)
+    check_size(n, where)                 # before a value is made
     if n == 1:
         return (_clean(lo),)
     return _distinct([_clean(lo + (hi - lo) * k / (n - 1)) for k in range(n)], where)
@@ -327,7 +349,7 @@ def parse_grid(text: str) -> Factor:
     name, value = _split_assign(text, "--grid", "NAME=V1,V2,... (for example j_ctrl.g1=0.01,0.02)")
     where = f"--grid {text}"
     if name == CONTROLLER:
-        return Factor(CONTROLLER, _controllers(value.split(","), where))
+        return Factor(CONTROLLER, controller_choice(value.split(","), where))
     return Factor(name, _distinct([_float(v, where) for v in value.split(",")], where))
 
 
@@ -364,7 +386,9 @@ def controller_names() -> List[str]:
     return [n.lower() for n in registry.names_with_role("controller")]
 
 
-def _controllers(names: Sequence[str], where: str) -> Tuple[str, ...]:
+def controller_choice(names: Sequence[str], where: str) -> Tuple[str, ...]:
+    """The controllers ``names`` (or ``["all"]``) as a controller factor's values,
+    checked against the registry; ``where`` names the option or key in a refusal."""
     known = controller_names()
     names = [n.strip().lower() for n in names]
     if names == ["all"]:
@@ -431,12 +455,14 @@ def expand(study: Study, version: Optional[str] = None) -> List[Run]:
             draws[f.name] = [float(v) for v in x]
     version = code_version() if version is None else version
     base_id = _base_id(study.base)
+    check_size(study.size, f"study {study.name}")
+    at = {f.name: k for k, f in enumerate(grid)}
     runs = []
     for point in itertools.product(*(f.values for f in grid)):
         for s in range(n_samples):
             values: Dict[str, Value] = {}
             for f in study.factors:      # in the order written
-                values[f.name] = draws[f.name][s] if f.random else point[grid.index(f)]
+                values[f.name] = draws[f.name][s] if f.random else point[at[f.name]]
             run = Run(len(runs), values, s if randoms else -1)
             run.hash = run_hash(study, base_id, values, version)
             runs.append(run)
