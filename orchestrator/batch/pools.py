@@ -237,10 +237,17 @@ class DaskPool(Pool):
 
     def wait(self, futures, timeout):
         from distributed import wait
+        from distributed.client import FuturesCancelledError
+        cancelled = {f for f in futures if f.cancelled()}
+        live = [f for f in futures if f not in cancelled]
+        if cancelled or not live:            # Dask's wait refuses cancelled futures
+            return cancelled, set(live)
         try:
-            done, pending = wait(list(futures), timeout=timeout, return_when=FIRST_COMPLETED)
+            done, pending = wait(live, timeout=timeout, return_when=FIRST_COMPLETED)
         except TimeoutError:
-            return set(), set(futures)
+            return set(), set(live)
+        except FuturesCancelledError:        # cancelled meanwhile: the next wait has it
+            return set(), set(live)
         return set(done), set(pending)
 
     def stop(self, futures):
