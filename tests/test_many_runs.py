@@ -14,6 +14,7 @@ import pytest
 from orchestrator.batch.engine import run_many, safe_name
 from orchestrator.batch.pools import InlinePool, LocalPool, stopping
 from orchestrator.studies import spec as S
+from test_study_cluster import wait_for
 
 TIMEOUT = 240          # [s] for a command on the shared machine
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,15 +42,6 @@ def end(p):
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
         return p.communicate(timeout=30)
-
-
-def wait_for(cond, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if cond():
-            return
-        time.sleep(0.1)
-    pytest.fail(f"timed out after {timeout} s waiting for {what}")
 
 
 def one_line_error(p, timeout=60):

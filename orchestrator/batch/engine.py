@@ -150,7 +150,8 @@ def run_many(fn: Callable, tasks: Sequence, pool: Pool, *,
              grace: float = GRACE) -> Done:
     """Run ``fn(task)`` for every task on ``pool``; see the module. ``on_done(i, value)``
     is called in this process as each task ends (``value``: its return, or the
-    exception its worker raised)."""
+    exception its worker raised; after a stop such a task counts as not run, since its
+    worker may have gone with the signal)."""
     from ..running.signals import stop_signals
     done = Done()
     with stop_signals() as stop:
@@ -175,6 +176,8 @@ def run_many(fn: Callable, tasks: Sequence, pool: Pool, *,
                     except BaseException as exc:  # noqa: BLE001 - said per task
                         if isinstance(exc, KeyboardInterrupt):
                             raise
+                        if stop:          # its worker went with the signal: not run
+                            continue
                         value = exc
                     done.results[i] = value
                     if on_done is not None:

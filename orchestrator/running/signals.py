@@ -11,8 +11,11 @@ Python, a block's ``step``): a step that would take long does not keep the proce
 alive; that unit is then not asked for anything more. A native FMU's step runs to its
 end first (no Python code runs inside it); ``--isolate`` makes it killable.
 
-Nested use (the CLI around the master) shares one record. Outside the main thread
-(a worker thread of a study), signals cannot be caught and nothing is installed.
+Nested use (the CLI around the master, the engine of many runs around a run it makes
+in this process, ``orchestrator.batch``) shares one record. Outside the main thread
+(a worker thread of a study), signals cannot be caught and nothing is installed. This
+is the one signal handling of every command: ``paper``, ``compare`` and ``study`` stop
+through it too.
 """
 from __future__ import annotations
 

@@ -1,5 +1,10 @@
 """Run a study on Dask distributed: one task per run, rows written as runs finish.
 
+A study is one use of the engine of many runs (``orchestrator.batch``): its tasks go
+to a ``DaskPool`` through ``run_many`` (the signal handling ``paper`` and ``compare``
+have), each run goes through ``run``'s path (``batch.engine.run_one``) into a scratch
+folder of its worker, and the study's folder is locked while it runs.
+
 By default a ``LocalCluster`` with one single-threaded worker process per core (a
 pythonfmu FMU holds the GIL while it steps, so threads would not run side by side);
 ``scheduler="tcp://HOST:8786"`` sends the runs to a cluster started with ``dask
