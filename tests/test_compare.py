@@ -55,6 +55,12 @@ def test_compare_runs_a_user_block_beside_the_builtins_in_both_scenarios(capsys,
         sb = runs[("Sbsmc", s)]["metrics"]["mean_tv_per_s"]["v"]
         assert runs[("SuperTwisting", s)]["metrics"]["mean_tv_per_s"]["v"] < sb
         assert runs[("PFollower", s)]["metrics"]["mean_tv_per_s"]["v"] < sb
+    # each run is a run folder, written as `run` writes one: plot reads it
+    from orchestrator.analysis.plots import load_run
+    for r in runs.values():
+        run = load_run(out / r["folder"])
+        assert len(run.t) == 41 and run.t[-1] == 2.0      # every 10th row, and the last
+        assert json.loads((out / r["folder"] / "summary.json").read_text())["rows"] == 401
     md = (out / "compare.md").read_text()
     assert "| PFollower |" in md and "## disturbed" in md
     assert (out / data["figure"]).stat().st_size > 10_000

@@ -19,7 +19,6 @@ Per controller and scenario, over the followers ``j, k, l``:
 from __future__ import annotations
 
 import logging
-import os
 import time
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
@@ -156,7 +155,7 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
     (``orchestrator.batch``) and write the comparison into ``out``, which is locked for
     the whole job; each run's folder is ``out/runs/SCENARIO-CONTROLLER/``."""
     from ..batch.engine import StepTally, run_many, safe_name
-    from ..batch.pools import local_pool
+    from ..batch.pools import local_pool, worker_count
     from ..networks.formation import PRESETS
     from ..progress import Progress
     from ..running.store import OutputFolder
@@ -183,7 +182,7 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
         if len({t["folder"] for t in tasks}) < len(tasks):
             raise NetworkError("compare --controllers: two controllers' names give one "
                                "folder name; rename one class")
-        jobs = max(1, min(jobs or (os.cpu_count() or 1), len(tasks)))
+        jobs = worker_count(jobs, len(tasks), "compare")
         bar = Progress(unit="step", desc=f"compare ({len(tasks)} runs)") if not quiet \
             else _Silent()
         tally = StepTally(bar, {t["index"]: int(round(stop / step)) for t in tasks})
