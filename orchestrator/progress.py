@@ -14,7 +14,7 @@ import sys
 import time
 from typing import Optional, TextIO
 
-__all__ = ["Progress"]
+__all__ = ["Progress", "NoProgress"]
 
 
 class Progress:
@@ -91,3 +91,14 @@ class Progress:
         elif not self.tty and self._last_line is not None:
             self._line(time.monotonic())     # the last line says where it ended
             self._last_line = None
+
+
+class NoProgress:
+    """The display of ``--quiet``: ``update`` and ``close`` do nothing."""
+
+    def update(self, done: int, total: Optional[int] = None,
+               note: Optional[str] = None) -> None:
+        pass
+
+    def close(self) -> None:
+        pass

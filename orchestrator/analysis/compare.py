@@ -157,7 +157,7 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
     from ..batch.engine import StepTally, run_many, safe_name
     from ..batch.pools import local_pool, worker_count
     from ..networks.formation import PRESETS
-    from ..progress import Progress
+    from ..progress import NoProgress, Progress
     from ..running.store import OutputFolder
     started = time.perf_counter()
     labels = _labels(list(controllers) if controllers else default_controllers())
@@ -184,7 +184,7 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
                                "folder name; rename one class")
         jobs = worker_count(jobs, len(tasks), "compare")
         bar = Progress(unit="step", desc=f"compare ({len(tasks)} runs)") if not quiet \
-            else _Silent()
+            else NoProgress()
         tally = StepTally(bar, {t["index"]: int(round(stop / step)) for t in tasks})
         try:
             with local_pool(jobs, tally) as pool:
@@ -218,14 +218,6 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
         exc.exit_code = done.exit_code
         raise exc
     return summary
-
-
-class _Silent:
-    def update(self, done, total=None):
-        pass
-
-    def close(self):
-        pass
 
 
 def _fmt(x, spec=".4f") -> str:

@@ -162,7 +162,7 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
     second job into an ``out`` in use is refused (``running.store.OutputFolder``)."""
     from fmus.build import build_fmus
     from ..batch.pools import worker_count
-    from ..progress import Progress
+    from ..progress import NoProgress, Progress
     from ..running.store import OutputFolder
     if record not in ("figures", "all"):
         raise OrchestratorError(f"paper: record = {record!r}: use figures or all")
@@ -193,7 +193,7 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
                                             for c in CONTROLLER_RUNS)]
         jobs = worker_count(jobs, len(tasks))
         bar = Progress(unit="step", desc=f"paper ({len(tasks)} runs)") if not quiet \
-            else _NoProgress()
+            else NoProgress()
         try:
             results, done = _run_all(tasks, jobs, bar)
         finally:
@@ -226,14 +226,6 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
         raise SimulationError(f"paper: {first}" + (f" (and {more} more, see {out}/tables.md)"
                                                    if more else f"; see {out}/tables.md"))
     return summary
-
-
-class _NoProgress:
-    def update(self, done, total=None):
-        pass
-
-    def close(self):
-        pass
 
 
 def _kept(summary: dict) -> str:
