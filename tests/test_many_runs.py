@@ -171,3 +171,28 @@ def test_a_long_linspace_expands_in_linear_time():
     runs = S.expand(study, version="v")
     assert len(runs) == 50000 and runs[-1].values["j_ctrl.k1"] == 1.0
     assert time.monotonic() - started < 10.0
+
+
+# -- one signal handling -------------------------------------------------------------------
+def test_ctrl_c_stops_a_compare_in_one_line_and_keeps_its_rows(tmp_path, fmu_paths):
+    out = tmp_path / "out"
+    p = start(cli("compare", "--out", out, "--stop", "4000", "--jobs", "2",
+                  "--controllers", "sbsmc,afsbsmc", "--scenarios", "kinematic"))
+    try:
+        wait_for(lambda: len(list(out.glob("runs/*/*.partial.csv"))) == 2, TIMEOUT,
+                 "both runs started")
+        time.sleep(1.0)
+        os.killpg(p.pid, signal.SIGINT)          # as Ctrl-C: the parent and its workers
+        _, err = p.communicate(timeout=TIMEOUT)
+    finally:
+        end(p)
+    assert p.returncode == 130 and "Traceback" not in err, err[-3000:]
+    assert err.strip().splitlines()[-1].startswith(
+        "formation-cosim: error: compare: interrupted by the user")
+    import json
+    runs = json.loads((out / "compare.json").read_text())["runs"]
+    assert len(runs) == 2 and all(r["status"] == "failed" and r["rows"] > 1 for r in runs)
+    for r in runs:                       # every run's rows are kept, readable
+        from orchestrator.running.results import read_csv
+        _, rows = read_csv(out / r["folder"] / "results.csv")
+        assert len(rows) >= 2
