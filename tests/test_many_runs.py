@@ -193,6 +193,6 @@ def test_ctrl_c_stops_a_compare_in_one_line_and_keeps_its_rows(tmp_path, fmu_pat
     runs = json.loads((out / "compare.json").read_text())["runs"]
     assert len(runs) == 2 and all(r["status"] == "failed" and r["rows"] > 1 for r in runs)
     for r in runs:                       # every run's rows are kept, readable
-        from orchestrator.running.results import read_csv
+        from orchestrator.files.csv import read_csv
         _, rows = read_csv(out / r["folder"] / "results.csv")
         assert len(rows) >= 2
