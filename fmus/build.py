@@ -17,6 +17,14 @@ FMI version and the FMU's name is written next to the FMU (``NAME.fmu.sha256``);
 build whose digest matches is skipped. FMI 3.0 FMUs go to folders of their own by
 default (``fmus/build/fmi3``), as both versions of a block are named ``NAME.fmu``.
 
+On Linux, where a C compiler exists (``$CC``, ``cc`` or ``gcc``), each FMU's binary
+is the Python loader of ``fmus/loader`` (``docs/interop.md``, "A native host"),
+compiled at build time with fmpy's FMI headers: it loads a CPython 3 shared library
+when the host process has none, then pythonfmu's bridge, shipped beside it as
+``libpythonfmu-export.so``, and forwards every FMI call to it. The interpreter that
+builds the FMU is recorded in ``resources/formation_cosim_python.txt``. Without a
+compiler the FMU is built as pythonfmu makes it, and the build says so in one line.
+
 Builds are safe under concurrency: one build of an FMU at a time holds the file lock
 ``.NAME.fmu.lock`` in ``out_dir``; a second process (a concurrent first run) waits for
 it, then finds the FMU up to date and uses it. The FMU and its digest are written
@@ -26,12 +34,16 @@ place), so a reader never sees a half-written archive.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
+import json
 import logging
 import os
 import shutil
+import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
 
@@ -55,6 +67,16 @@ FMI_VERSIONS = ("2", "3")
 # the files of fmus/ an FMU of each version does not need (the other version's slave)
 _NOT_BUNDLED = {"2": {"build.py", "base3.py"}, "3": {"build.py", "base.py"}}
 _TAKEN = set(_PACKAGES) | {"pythonfmu", "pythonfmu3"}
+
+# The Python loader (fmus/loader, docs/interop.md): its C sources per FMI version, the
+# platform folder whose library it replaces, the name pythonfmu's bridge keeps beside
+# it, and the resource that records the building interpreter (ask_python.py's answer)
+LOADER_DIR = Path(__file__).resolve().parent / "loader"
+_LOADER_SOURCES = {"2": ("loader.c", "fmi2.c"), "3": ("loader.c", "fmi3.c")}
+_LOADER_PLATFORM = {"2": "binaries/linux64", "3": "binaries/x86_64-linux"}
+LOADER_BRIDGE = "libpythonfmu-export.so"
+LOADER_RECORD = "formation_cosim_python.txt"
+_LOADER_TIMEOUT = 120    # [s] to compile it
 
 
 def _fmi(fmi) -> str:
@@ -186,6 +208,9 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
     contents = [(str(f.relative_to(PROJECT_ROOT)), f.read_bytes()) for f in sources]
     contents += [(arc, p.read_bytes()) for p, arc in user_files]
     contents.append((script, text.encode()))
+    loader = _loader(fmi)
+    if loader is not None:
+        contents += [("loader", loader[0]), ("loader-record", loader[1].encode())]
     digest = _digest(name, contents, fmi)
     target = out_dir / f"{name}.fmu"
     stamp = out_dir / f"{name}.fmu.sha256"
@@ -279,6 +304,85 @@ def _build(fmi: str, staged: Path, out: Path, project: List[Path]) -> Path:
     into the fresh folder ``out``; the FMU's path (each names it after its model)."""
     out.mkdir()
     if fmi == "2":
-        return Path(FmuBuilder.build_FMU(staged, dest=out, project_files=project))
-    from pythonfmu3.builder import FmuBuilder as Fmu3Builder
-    return Path(Fmu3Builder.build_FMU(staged, dest=out, project_files=project))
+        built = Path(FmuBuilder.build_FMU(staged, dest=out, project_files=project))
+    else:
+        from pythonfmu3.builder import FmuBuilder as Fmu3Builder
+        built = Path(Fmu3Builder.build_FMU(staged, dest=out, project_files=project))
+    loader = _loader(fmi)
+    if loader is not None:
+        _install_loader(built, fmi, *loader)
+    return built
+
+
+def _compiler() -> Optional[str]:
+    cc = os.environ.get("CC")
+    return shutil.which(cc) if cc else (shutil.which("cc") or shutil.which("gcc"))
+
+
+@functools.lru_cache(maxsize=None)
+def _loader(fmi: str) -> Optional[Tuple[bytes, str]]:
+    """``(library, record)`` of the Python loader for FMUs of FMI version ``fmi``: the
+    compiled loader and the answer of ``ask_python.py`` run by this interpreter. None
+    (and one logged line, once per process) where it is not built: not Linux, or no C
+    compiler, or the compiler fails."""
+    why = None
+    cc = _compiler()
+    if not sys.platform.startswith("linux"):
+        why = f"the loader is built on Linux only, not {sys.platform}"
+    elif cc is None:
+        why = "no C compiler ($CC, cc or gcc)"
+    if why is None:
+        import fmpy
+        ask = (LOADER_DIR / "ask_python.py").read_text(encoding="utf-8")
+        with tempfile.TemporaryDirectory(prefix="fcosim_loader_") as tmp:
+            lib = Path(tmp) / "loader.so"
+            command = [cc, "-std=c99", "-O2", "-Wall", "-shared", "-fPIC",
+                       "-fvisibility=hidden", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                       f"-DFCOSIM_RECORD={json.dumps(LOADER_RECORD)}",
+                       f"-DFCOSIM_BRIDGE={json.dumps(LOADER_BRIDGE)}",
+                       f"-DFCOSIM_ASK_PYTHON={json.dumps(ask)}",
+                       *(str(LOADER_DIR / f) for f in _LOADER_SOURCES[fmi]),
+                       "-o", str(lib), "-ldl", "-lpthread"]
+            try:
+                done = subprocess.run(command, capture_output=True, text=True,
+                                      timeout=_LOADER_TIMEOUT)
+                if done.returncode != 0:
+                    first = (done.stderr.strip().splitlines() or ["no message"])[0]
+                    why = f"{cc} failed on fmus/loader: {first}"
+                else:
+                    record = subprocess.run([sys.executable, str(LOADER_DIR / "ask_python.py")],
+                                            capture_output=True, text=True, check=True,
+                                            timeout=_LOADER_TIMEOUT).stdout
+                    return lib.read_bytes(), record
+            except (OSError, subprocess.SubprocessError) as exc:
+                why = f"{cc} could not compile fmus/loader: {exc}"
+    log.warning("FMI %s FMUs are built without their Python loader (%s): a native host "
+                "must preload libpython, see docs/interop.md", "3.0" if fmi == "3" else "2.0",
+                why)
+    return None
+
+
+def _install_loader(fmu: Path, fmi: str, library: bytes, record: str) -> None:
+    """Make the loader the binary of the FMU ``fmu`` (rewritten in place): pythonfmu's
+    bridge moves beside it as ``LOADER_BRIDGE`` and the record goes to ``resources/``."""
+    folder = _LOADER_PLATFORM[fmi]
+    with zipfile.ZipFile(fmu) as z:
+        members = [(info, z.read(info)) for info in z.infolist()]
+    binaries = [info.filename for info, _ in members
+                if info.filename.startswith(folder + "/") and info.filename.endswith(".so")]
+    if len(binaries) != 1:
+        raise RuntimeError(f"{fmu.name}: expected one library in {folder}/, found "
+                           f"{binaries}; pythonfmu's layout changed")
+    rebuilt = fmu.with_name(fmu.name + ".loader")
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for info, data in members:
+            if info.filename == binaries[0]:
+                z.writestr(info, library)
+                bridge = zipfile.ZipInfo(f"{folder}/{LOADER_BRIDGE}", info.date_time)
+                bridge.compress_type, bridge.external_attr = (info.compress_type,
+                                                              info.external_attr)
+                z.writestr(bridge, data)
+            else:
+                z.writestr(info, data)
+        z.writestr(f"resources/{LOADER_RECORD}", record)
+    os.replace(rebuilt, fmu)
