@@ -1,18 +1,39 @@
 """The FMUs in a host that is not Python: a small C program (tests/native/host.c) loads
-WmrPlant's binary with dlopen. pythonfmu's bridge leaves the Python C API to the host
-process, so the program needs a Python shared library loaded first (LD_PRELOAD), as
-docs/interop.md says. Skipped where there is no C compiler or no shared libpython."""
+an FMU's binary with dlopen in a process with no Python and nothing set up for one
+(no LD_PRELOAD, no PYTHONHOME, PATH=/usr/bin:/bin only). The FMU's binary is the
+Python loader of fmus/loader (docs/interop.md): it finds and loads a CPython shared
+library, then pythonfmu's bridge. The host's outputs equal fmpy's run of the same FMU
+with the same inputs and steps, bit for bit. Skipped where there is no C compiler or
+not Linux."""
+import re
 import shutil
 import subprocess
 import sys
 import sysconfig
-import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
 import pytest
+import pythonfmu
+
+from blocks import registry
 
 HOST = Path(__file__).parent / "native" / "host.c"
+BARE = {"PATH": "/usr/bin:/bin"}     # all the environment a native host gets here
+STEPS = 200
+# parameters of the blocks that do not move with their defaults and fixed inputs
+PARAMETERS = {"StepDisturbance": {"rho0": 0.1, "t_1": 0.25, "a_1": 0.2}}
+TIMEOUT = 120                        # [s] for any process a test starts
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
+                                reason="the native host and the loader are for Linux")
+
+
+def _cc():
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("needs a C compiler")
+    return cc
 
 
 def libpython():
@@ -22,27 +43,278 @@ def libpython():
     return lib if ".so" in name and lib.is_file() else None
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the C host is for Linux")
-def test_a_native_host_runs_the_plant_with_libpython_preloaded(tmp_path, fmu_paths):
-    cc = shutil.which("cc") or shutil.which("gcc")
-    lib = libpython()
-    if cc is None or lib is None or not lib.is_file():
-        pytest.skip("needs a C compiler and a shared libpython "
-                    f"(cc: {cc}, libpython: {lib})")
-    exe = tmp_path / "host"
-    subprocess.run([cc, "-O1", "-o", str(exe), str(HOST), "-ldl"], check=True)
-    unpacked = tmp_path / "fmu"
-    with zipfile.ZipFile(fmu_paths["WmrPlant"]) as z:
-        z.extractall(unpacked)
-    guid = ET.parse(unpacked / "modelDescription.xml").getroot().get("guid")
-    args = [str(exe), str(unpacked / "binaries" / "linux64" / "WmrPlant.so"), guid,
-            (unpacked / "resources").as_uri()]
-    bare = subprocess.run(args, capture_output=True, text=True, timeout=60)
-    assert bare.returncode == 2 and "undefined symbol: _Py" in bare.stdout, bare.stdout
-    # the embedded interpreter finds its standard library from PYTHONHOME when the
-    # library is not the system's (pyenv, a venv's base)
-    env = {"LD_PRELOAD": str(lib), "PATH": "/usr/bin:/bin", "PYTHONHOME": sys.base_prefix}
-    run = subprocess.run(args, capture_output=True, text=True, timeout=60, env=env)
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    """tests/native/host.c compiled, with fmpy's FMI headers."""
+    import fmpy
+    exe = tmp_path_factory.mktemp("host") / "host"
+    subprocess.run([_cc(), "-std=c99", "-O1", "-ffp-contract=off", "-Wall", "-o", str(exe), str(HOST),
+                    f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-ldl"],
+                   check=True, timeout=TIMEOUT)
+    return exe
+
+
+@pytest.fixture(scope="module")
+def fmu3_paths(tmp_path_factory):
+    from fmus.build import build_fmus
+    return build_fmus(tmp_path_factory.mktemp("fmi3"), fmi=3)
+
+
+class Unpacked:
+    """An FMU extracted into ``folder``, with what a host needs to run it."""
+
+    def __init__(self, fmu: Path, folder: Path):
+        from fmpy import read_model_description
+        with zipfile.ZipFile(fmu) as z:
+            z.extractall(folder)
+        self.folder = folder
+        self.md = read_model_description(str(fmu))
+        self.fmi = "3" if self.md.fmiVersion.startswith("3") else "2"
+        self.identifier = self.md.coSimulation.modelIdentifier
+        self.platform = "x86_64-linux" if self.fmi == "3" else "linux64"
+        self.binary = folder / "binaries" / self.platform / f"{self.identifier}.so"
+        self.resources = (str(folder / "resources") + "/" if self.fmi == "3"
+                          else (folder / "resources").as_uri())
+        self.token = self.md.guid if self.fmi == "2" else self.md.instantiationToken
+        real = {"Real", "Float64"}
+        kinds = {v.type for v in self.md.modelVariables
+                 if v.causality in ("input", "output")}
+        assert kinds <= real, f"{fmu.name}: the host drives Real/Float64 only, not {kinds}"
+        ins = [v for v in self.md.modelVariables if v.causality == "input"]
+        # ramps that make every block move: input i is 0.1 + 0.05 i + 0.002 k at step k
+        self.inputs = [(v.valueReference, 0.1 + 0.05 * i, 0.002) for i, v in enumerate(ins)]
+        self.outputs = [v.valueReference for v in self.md.modelVariables
+                        if v.causality == "output"]
+        vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.parameters = [(vr[k], val) for k, val in
+                           PARAMETERS.get(self.identifier, {}).items()]
+        # [s] the FMU's own step, else the formation's 5 ms
+        self.step = float(getattr(self.md.defaultExperiment, "stepSize", None) or 0.005)
+
+    def native(self, host, env, binary=None, steps=STEPS):
+        """``(rows, completed process)`` of the C host's run (rows None if it failed)."""
+        args = [str(host), self.fmi, str(binary or self.binary), self.token, self.resources,
+                str(steps), self.step.hex(),
+                ",".join(f"{vr}={val.hex()}" for vr, val in self.parameters) or "-",
+                ",".join(f"{vr}={base.hex()}:{slope.hex()}" for vr, base, slope in self.inputs)
+                or "-",
+                ",".join(str(vr) for vr in self.outputs) or "-"]
+        run = subprocess.run(args, capture_output=True, text=True, timeout=TIMEOUT, env=env)
+        rows = None
+        if run.returncode == 0:
+            rows = [[float.fromhex(x).hex() for x in line.split()[1:]]
+                    for line in run.stdout.splitlines()]
+        return rows, run
+
+    def fmpy(self, steps=STEPS):
+        """The same calls as the C host's, made by fmpy in this (Python) process."""
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+        cls = FMU3Slave if self.fmi == "3" else FMU2Slave
+        slave = cls(guid=self.token, unzipDirectory=str(self.folder),
+                    modelIdentifier=self.identifier, instanceName="fmpy")
+        slave.instantiate()
+        vrs = [vr for vr, _, _ in self.inputs]
+
+        def ramp(k):    # as the C host computes it
+            return [base + float(k) * slope for _, base, slope in self.inputs]
+        set_, get = ((slave.setFloat64, slave.getFloat64) if self.fmi == "3"
+                     else (slave.setReal, slave.getReal))
+        set_([vr for vr, _ in self.parameters], [v for _, v in self.parameters])
+        set_(vrs, ramp(0))
+        if self.fmi == "3":
+            slave.enterInitializationMode(startTime=0.0)
+        else:
+            slave.setupExperiment(startTime=0.0)
+            slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        rows = [[float(x).hex() for x in get(self.outputs)]]
+        for k in range(steps):
+            set_(vrs, ramp(k))
+            slave.doStep(k * self.step, self.step)
+            rows.append([float(x).hex() for x in get(self.outputs)])
+        slave.terminate()
+        slave.freeInstance()
+        slave.freeLibrary()
+        return rows
+
+
+def _loaded_note(stderr):
+    m = re.search(r"formation-cosim loader: Python (\S+) from (\S+) \(([^)]*)\)", stderr)
+    return m and (m.group(2), m.group(3))
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+@pytest.mark.parametrize("name", registry.builtin_names())
+def test_every_builtin_fmu_runs_in_a_bare_native_host_equal_to_fmpy_bit_for_bit(
+        name, fmi, host, fmu_paths, fmu3_paths, tmp_path):
+    fmu = Unpacked((fmu_paths if fmi == "2" else fmu3_paths)[name], tmp_path / "fmu")
+    rows, run = fmu.native(host, BARE)
     assert run.returncode == 0, run.stdout + run.stderr
-    x = float(run.stdout.strip().split("=")[1])
-    assert x == pytest.approx(0.2, abs=1e-12)
+    # the loader loaded the Python the FMU was built with: the one running this test
+    lib, origin = _loaded_note(run.stderr)
+    assert origin == "the Python the FMU was built with", run.stderr
+    assert Path(lib).resolve() == libpython().resolve()
+    assert len(rows) == STEPS + 1 and len(rows[0]) == len(fmu.outputs)
+    expected = fmu.fmpy()
+    assert rows == expected       # every output at every point, bit for bit
+    assert len({tuple(r) for r in rows}) > 1, f"{name} did not move"
+
+
+def test_the_fmus_binary_is_the_loader_and_pythonfmus_bridge_is_beside_it(fmu_paths):
+    bridge = Path(pythonfmu.__file__).parent / "resources" / "binaries" \
+        / "linux64" / "libpythonfmu-export.so"
+    with zipfile.ZipFile(fmu_paths["WmrPlant"]) as z:
+        binary = z.read("binaries/linux64/WmrPlant.so")
+        assert z.read("binaries/linux64/libpythonfmu-export.so") == bridge.read_bytes()
+        lib, home, _ = z.read("resources/formation_cosim_python.txt").decode().splitlines()
+    assert binary != bridge.read_bytes()
+    assert Path(lib).resolve() == libpython().resolve() and home == sys.base_prefix
+
+
+def test_pythonfmus_bridge_alone_fails_in_a_bare_native_host(host, fmu_paths, tmp_path):
+    """What the loader is for: the bridge without it cannot be loaded."""
+    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
+    bridge = fmu.binary.with_name("libpythonfmu-export.so")
+    rows, run = fmu.native(host, BARE, binary=bridge)
+    assert run.returncode == 2 and "undefined symbol: _Py" in run.stdout, run.stdout
+
+
+def test_a_native_host_with_python_preloaded_is_used_as_it_is(host, fmu_paths, tmp_path):
+    """With LD_PRELOAD (and PYTHONHOME), as before the loader: the process has Python,
+    so the loader loads none and says nothing; the results are the same."""
+    lib = libpython()
+    if lib is None:
+        pytest.skip("the Python running the tests has no shared library")
+    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
+    env = dict(BARE, LD_PRELOAD=str(lib), PYTHONHOME=sys.base_prefix)
+    rows, run = fmu.native(host, env, steps=50)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "formation-cosim loader" not in run.stderr
+    assert rows == fmu.fmpy(steps=50)
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_a_missing_library_in_the_variable_is_refused_in_one_line(
+        fmi, host, fmu_paths, fmu3_paths, tmp_path):
+    fmu = Unpacked((fmu_paths if fmi == "2" else fmu3_paths)["WmrPlant"], tmp_path / "fmu")
+    missing = tmp_path / "nowhere" / "libpython3.11.so"
+    rows, run = fmu.native(host, dict(BARE, FORMATION_COSIM_LIBPYTHON=str(missing)))
+    assert run.returncode == 3, run.stdout + run.stderr
+    line, = [s for s in run.stderr.splitlines() if "formation-cosim loader" in s]
+    assert (f"FORMATION_COSIM_LIBPYTHON={missing}: {missing}: cannot open shared object "
+            "file: No such file or directory; set it to a CPython 3 shared library") in line
+    # it did not quietly take the recorded Python instead
+    assert _loaded_note(run.stderr) is None
+
+
+def test_a_library_that_is_not_python_is_refused(host, fmu_paths, tmp_path):
+    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
+    rows, run = fmu.native(host, dict(BARE, FORMATION_COSIM_LIBPYTHON="libm.so.6"))
+    assert run.returncode == 3
+    assert "FORMATION_COSIM_LIBPYTHON=libm.so.6: libm.so.6 is not a CPython 3 shared " \
+           "library" in run.stderr
+
+
+def test_the_variable_wins_over_the_recorded_python(host, fmu_paths, tmp_path):
+    lib = libpython()
+    if lib is None:
+        pytest.skip("the Python running the tests has no shared library")
+    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
+    (fmu.folder / "resources" / "formation_cosim_python.txt").write_text(
+        f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/gone/python\n")
+    rows, run = fmu.native(host, dict(BARE, FORMATION_COSIM_LIBPYTHON=str(lib)), steps=20)
+    assert run.returncode == 0, run.stderr
+    assert _loaded_note(run.stderr) == (str(lib), "FORMATION_COSIM_LIBPYTHON")
+    assert rows == fmu.fmpy(steps=20)
+
+
+def _system_python3():
+    """``(library, prefix)`` the python3 in /usr/bin reports, or None."""
+    if not Path("/usr/bin/python3").exists():
+        return None
+    ask = Path(__file__).parent.parent / "fmus" / "loader" / "ask_python.py"
+    lib, home, _ = subprocess.run(["/usr/bin/python3", str(ask)], capture_output=True,
+                                  text=True, timeout=TIMEOUT, env=BARE).stdout.splitlines()
+    return (lib, home) if lib else None
+
+
+def test_an_unfindable_recorded_python_falls_to_python3_on_path(host, fmu_paths, tmp_path):
+    system = _system_python3()
+    if system is None:
+        pytest.skip("no /usr/bin/python3 with a shared library")
+    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
+    (fmu.folder / "resources" / "formation_cosim_python.txt").write_text(
+        f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/gone/python\n")
+    rows, run = fmu.native(host, BARE, steps=20)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert _loaded_note(run.stderr) == (system[0], "python3 on PATH, /usr/bin/python3")
+    assert f"home {system[1]}" in run.stderr
+    assert len(rows) == 21
+
+
+def _loader_finds():
+    """The first libpython3.X.so.1.0 (X from 20 down) the dynamic loader's cache has."""
+    cache = subprocess.run(["/sbin/ldconfig", "-p"], capture_output=True, text=True,
+                           timeout=TIMEOUT).stdout if Path("/sbin/ldconfig").exists() else ""
+    for minor in range(20, 5, -1):
+        if f"libpython3.{minor}.so.1.0 " in cache:
+            return f"libpython3.{minor}.so.1.0"
+    return None
+
+
+def test_with_no_record_and_no_python3_the_loaders_search_is_last(host, fmu_paths, tmp_path):
+    """The recorded Python unfindable and no python3 on PATH: the dynamic loader's own
+    search for libpython3.X.so.1.0; where it finds none, the refusal names each place
+    searched and how to point the FMU at a Python."""
+    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
+    record = fmu.folder / "resources" / "formation_cosim_python.txt"
+    record.write_text(f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/py\n")
+    rows, run = fmu.native(host, {"PATH": str(tmp_path / "empty")}, steps=20)
+    found = _loader_finds()
+    if found:
+        assert run.returncode == 0, run.stdout + run.stderr
+        assert _loaded_note(run.stderr) == (found, "the dynamic loader's search")
+    else:
+        assert run.returncode == 3
+        line, = [s for s in run.stderr.splitlines() if "formation-cosim loader" in s]
+        for searched in ("FORMATION_COSIM_LIBPYTHON (not set)",
+                         f"the Python the FMU was built with, {tmp_path}/gone/libpython3.11.so",
+                         f"python3 on PATH (none on {tmp_path / 'empty'})",
+                         "libpython3.20.so.1.0 to libpython3.6.so.1.0",
+                         "Set FORMATION_COSIM_LIBPYTHON to a libpython3.X.so"):
+            assert searched in line, line
+
+
+def test_a_python_host_gets_no_second_python(fmu_paths, tmp_path):
+    """fmpy in this process: the loader sees Python loaded and loads no other."""
+    def pythons():
+        maps = Path("/proc/self/maps").read_text()
+        return {Path(p).resolve() for p in re.findall(r"(/\S*libpython3[^/\s]*\.so\S*)", maps)}
+    before = pythons()
+    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
+    assert len(fmu.fmpy(steps=5)) == 6
+    assert pythons() == before
+
+
+def test_without_a_compiler_the_fmu_is_built_as_pythonfmu_makes_it(
+        tmp_path, monkeypatch, caplog):
+    from fmus import build
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    build._loader.cache_clear()
+    try:
+        with caplog.at_level("WARNING", logger="fmus.build"):
+            fmu = build.build_block("WmrPlant", tmp_path / "out", force=True)
+    finally:
+        build._loader.cache_clear()
+    lines = [r.getMessage() for r in caplog.records if r.name == "fmus.build"]
+    assert lines == ["FMI 2.0 FMUs are built without their Python loader (no C compiler "
+                     "($CC, cc or gcc)): a native host must preload libpython, see "
+                     "docs/interop.md"]
+    bridge = Path(pythonfmu.__file__).parent / "resources" / "binaries" \
+        / "linux64" / "libpythonfmu-export.so"
+    with zipfile.ZipFile(fmu) as z:
+        names = set(z.namelist())
+        assert z.read("binaries/linux64/WmrPlant.so") == bridge.read_bytes()
+    assert "binaries/linux64/libpythonfmu-export.so" not in names
+    assert "resources/formation_cosim_python.txt" not in names
