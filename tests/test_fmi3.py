@@ -306,7 +306,8 @@ def test_check_refuses_what_this_master_does_not_run_in_one_line(fmu3_paths, tmp
 
 def test_check_refuses_an_fmi3_fmu_without_a_binary_for_this_platform(fmu3_paths, tmp_path):
     bad = _rewrite(fmu3_paths["WmrPlant"], tmp_path / "NoLinux.fmu",
-                   drop=("binaries/x86_64-linux/WmrPlant.so",))
+                   drop=("binaries/x86_64-linux/WmrPlant.so",
+                         "binaries/x86_64-linux/libpythonfmu-export.so"))
     cache = FmuCache()
     try:
         with pytest.raises(NetworkError, match=r"no binaries/x86_64-linux/WmrPlant\.so for "

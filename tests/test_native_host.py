@@ -172,6 +172,24 @@ def test_the_fmus_binary_is_the_loader_and_pythonfmus_bridge_is_beside_it(fmu_pa
     assert Path(lib).resolve() == libpython().resolve() and home == sys.base_prefix
 
 
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_the_loader_exports_every_function_of_the_bridge_and_nothing_else(
+        fmi, fmu_paths, fmu3_paths, tmp_path):
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("needs nm (binutils)")
+    fmu = Unpacked((fmu_paths if fmi == "2" else fmu3_paths)["WmrPlant"], tmp_path / "fmu")
+
+    def exports(lib):
+        out = subprocess.run([nm, "-D", "--defined-only", str(lib)], capture_output=True,
+                             text=True, check=True, timeout=TIMEOUT).stdout
+        return {line.split()[-1] for line in out.splitlines() if " T " in line}
+    bridge = exports(fmu.binary.with_name("libpythonfmu-export.so"))
+    fmi_functions = {f for f in bridge if f.startswith(f"fmi{fmi}")}
+    assert len(fmi_functions) == (34 if fmi == "2" else 75)
+    assert exports(fmu.binary) == fmi_functions
+
+
 def test_pythonfmus_bridge_alone_fails_in_a_bare_native_host(host, fmu_paths, tmp_path):
     """What the loader is for: the bridge without it cannot be loaded."""
     fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
