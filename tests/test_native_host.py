@@ -93,18 +93,22 @@ class Unpacked:
 
     def native(self, host, env, binary=None, steps=STEPS):
         """``(rows, completed process)`` of the C host's run (rows None if it failed)."""
-        args = [str(host), self.fmi, str(binary or self.binary), self.token, self.resources,
-                str(steps), self.step.hex(),
-                ",".join(f"{vr}={val.hex()}" for vr, val in self.parameters) or "-",
-                ",".join(f"{vr}={base.hex()}:{slope.hex()}" for vr, base, slope in self.inputs)
-                or "-",
-                ",".join(str(vr) for vr in self.outputs) or "-"]
+        args = self.native_args(host, binary, steps)
         run = subprocess.run(args, capture_output=True, text=True, timeout=TIMEOUT, env=env)
         rows = None
         if run.returncode == 0:
             rows = [[float.fromhex(x).hex() for x in line.split()[1:]]
                     for line in run.stdout.splitlines()]
         return rows, run
+
+    def native_args(self, host, binary=None, steps=STEPS):
+        """The C host's command line for this FMU."""
+        return [str(host), self.fmi, str(binary or self.binary), self.token, self.resources,
+                str(steps), self.step.hex(),
+                ",".join(f"{vr}={val.hex()}" for vr, val in self.parameters) or "-",
+                ",".join(f"{vr}={base.hex()}:{slope.hex()}" for vr, base, slope in self.inputs)
+                or "-",
+                ",".join(str(vr) for vr in self.outputs) or "-"]
 
     def fmpy(self, steps=STEPS):
         """The same calls as the C host's, made by fmpy in this (Python) process."""
@@ -239,8 +243,7 @@ def test_the_variable_wins_over_the_recorded_python(host, fmu_paths, tmp_path):
     if lib is None:
         pytest.skip("the Python running the tests has no shared library")
     fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
-    (fmu.folder / "resources" / "formation_cosim_python.txt").write_text(
-        f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/gone/python\n")
+    _break_record(fmu, tmp_path)
     rows, run = fmu.native(host, dict(BARE, FORMATION_COSIM_LIBPYTHON=str(lib)), steps=20)
     assert run.returncode == 0, run.stderr
     assert _loaded_note(run.stderr) == (str(lib), "FORMATION_COSIM_LIBPYTHON")
@@ -262,8 +265,7 @@ def test_an_unfindable_recorded_python_falls_to_python3_on_path(host, fmu_paths,
     if system is None:
         pytest.skip("no /usr/bin/python3 with a shared library")
     fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
-    (fmu.folder / "resources" / "formation_cosim_python.txt").write_text(
-        f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/gone/python\n")
+    _break_record(fmu, tmp_path)
     rows, run = fmu.native(host, BARE, steps=20)
     assert run.returncode == 0, run.stdout + run.stderr
     assert _loaded_note(run.stderr) == (system[0], "python3 on PATH, /usr/bin/python3")
@@ -271,37 +273,68 @@ def test_an_unfindable_recorded_python_falls_to_python3_on_path(host, fmu_paths,
     assert len(rows) == 21
 
 
-def _loader_finds():
-    """The first libpython3.X.so.1.0 (X from 20 down) the dynamic loader's cache has."""
-    cache = subprocess.run(["/sbin/ldconfig", "-p"], capture_output=True, text=True,
-                           timeout=TIMEOUT).stdout if Path("/sbin/ldconfig").exists() else ""
-    for minor in range(20, 5, -1):
-        if f"libpython3.{minor}.so.1.0 " in cache:
-            return f"libpython3.{minor}.so.1.0"
-    return None
+def _loader_cache():
+    """Every libpython3.X.so.1.0 the dynamic loader's cache lists: ``{soname: path}``."""
+    ldconfig = shutil.which("ldconfig") or "/sbin/ldconfig"
+    cache = subprocess.run([ldconfig, "-p"], capture_output=True, text=True,
+                           timeout=TIMEOUT).stdout if Path(ldconfig).exists() else ""
+    return dict(re.findall(r"(libpython3\.\d+\.so\.1\.0) \(.*\) => (\S+)", cache))
+
+
+def _break_record(fmu, tmp_path):
+    (fmu.folder / "resources" / "formation_cosim_python.txt").write_text(
+        f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/gone/python\n")
 
 
 def test_with_no_record_and_no_python3_the_loaders_search_is_last(host, fmu_paths, tmp_path):
     """The recorded Python unfindable and no python3 on PATH: the dynamic loader's own
-    search for libpython3.X.so.1.0; where it finds none, the refusal names each place
-    searched and how to point the FMU at a Python."""
+    search for libpython3.X.so.1.0, the highest X first."""
+    cached = _loader_cache()
+    if not cached:
+        pytest.skip("no libpython3.X.so.1.0 in the dynamic loader's cache")
     fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
-    record = fmu.folder / "resources" / "formation_cosim_python.txt"
-    record.write_text(f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/py\n")
+    _break_record(fmu, tmp_path)
     rows, run = fmu.native(host, {"PATH": str(tmp_path / "empty")}, steps=20)
-    found = _loader_finds()
-    if found:
-        assert run.returncode == 0, run.stdout + run.stderr
-        assert _loaded_note(run.stderr) == (found, "the dynamic loader's search")
-    else:
-        assert run.returncode == 3
-        line, = [s for s in run.stderr.splitlines() if "formation-cosim loader" in s]
-        for searched in ("FORMATION_COSIM_LIBPYTHON (not set)",
-                         f"the Python the FMU was built with, {tmp_path}/gone/libpython3.11.so",
-                         f"python3 on PATH (none on {tmp_path / 'empty'})",
-                         "libpython3.20.so.1.0 to libpython3.6.so.1.0",
-                         "Set FORMATION_COSIM_LIBPYTHON to a libpython3.X.so"):
-            assert searched in line, line
+    assert run.returncode == 0, run.stdout + run.stderr
+    first = max(cached, key=lambda name: int(name.split(".")[1]))
+    assert _loaded_note(run.stderr) == (first, "the dynamic loader's search")
+
+
+def _can_hide_files():
+    return shutil.which("unshare") is not None and subprocess.run(
+        ["unshare", "-m", "true"], capture_output=True, timeout=TIMEOUT).returncode == 0
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_with_no_python_anywhere_instantiation_fails_naming_every_place_searched(
+        fmi, host, fmu_paths, fmu3_paths, tmp_path):
+    """No variable, the recorded Python gone, no python3 on PATH and every libpython of
+    the loader's cache hidden (bound over by /dev/null in a mount namespace of the
+    host's own): the instantiation fails with one line saying what was searched and
+    how to point the FMU at a Python."""
+    if not _can_hide_files():
+        pytest.skip("needs unshare -m (a private mount namespace) to hide libpython")
+    fmu = Unpacked((fmu_paths if fmi == "2" else fmu3_paths)["WmrPlant"], tmp_path / "fmu")
+    _break_record(fmu, tmp_path)
+    mount = shutil.which("mount") or "/bin/mount"
+    hide = " && ".join(f"{mount} --bind /dev/null {path}" for path in
+                       sorted(set(_loader_cache().values()))) or "true"
+    args = fmu.native_args(host, steps=5)
+    run = subprocess.run([shutil.which("unshare"), "-m", "/bin/sh", "-c",
+                          f'{hide} && exec "$@"', "sh", *args],
+                         capture_output=True, text=True, timeout=TIMEOUT,
+                         env={"PATH": str(tmp_path / "empty")})
+    assert run.returncode == 3, run.stdout + run.stderr
+    assert "Instantiate" in run.stdout and "failed" in run.stdout
+    line, = [s for s in run.stderr.splitlines() if "formation-cosim loader" in s]
+    for searched in ("no CPython 3 shared library found for this FMU's Python code; "
+                     "searched FORMATION_COSIM_LIBPYTHON (not set)",
+                     f"the Python the FMU was built with, {tmp_path}/gone/libpython3.11.so "
+                     "(", f"python3 on PATH (none on {tmp_path / 'empty'})",
+                     "libpython3.20.so.1.0 to libpython3.6.so.1.0 on the dynamic loader's "
+                     "path (none)",
+                     ". Set FORMATION_COSIM_LIBPYTHON to a libpython3.X.so"):
+        assert searched in line, line
 
 
 def test_a_python_host_gets_no_second_python(fmu_paths, tmp_path):

@@ -348,7 +348,8 @@ static int find_python(const char *resources, char *why, size_t nwhy, char *note
     snprintf(why, nwhy, "no CPython 3 shared library found for this FMU's Python code; "
              "searched %s. Set %s to a libpython3.X.so (for example "
              "/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0), or install a python3 with "
-             "its shared library (Debian: libpython3.11)", searched, FCOSIM_ENV_LIBPYTHON);
+             "its shared library (Debian, Ubuntu: the package libpython3.X)", searched,
+             FCOSIM_ENV_LIBPYTHON);
     return -1;
 }
 
