@@ -43,6 +43,15 @@ def libpython():
     return lib if ".so" in name and lib.is_file() else None
 
 
+@pytest.fixture
+def own_libpython():
+    """The shared library of the Python running the tests (skips a static build)."""
+    lib = libpython()
+    if lib is None:
+        pytest.skip("the Python running the tests has no shared library")
+    return lib
+
+
 @pytest.fixture(scope="module")
 def host(tmp_path_factory):
     """tests/native/host.c compiled, with fmpy's FMI headers."""
@@ -143,6 +152,15 @@ class Unpacked:
         return rows
 
 
+def _without_record(fmu, tmp_path):
+    """The FMU ``fmu`` unpacked, the Python recorded in it gone (its library, its home
+    and its executable under ``tmp_path/gone``, which does not exist)."""
+    fmu = Unpacked(fmu, tmp_path / "fmu")
+    (fmu.folder / "resources" / "formation_cosim_python.txt").write_text(
+        f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/gone/python\n")
+    return fmu
+
+
 def _loaded_note(stderr):
     m = re.search(r"formation-cosim loader: Python (\S+) from (\S+) \(([^)]*)\)", stderr)
     return m and (m.group(2), m.group(3))
@@ -151,21 +169,22 @@ def _loaded_note(stderr):
 @pytest.mark.parametrize("fmi", ["2", "3"])
 @pytest.mark.parametrize("name", registry.builtin_names())
 def test_every_builtin_fmu_runs_in_a_bare_native_host_equal_to_fmpy_bit_for_bit(
-        name, fmi, host, fmu_paths, fmu3_paths, tmp_path):
+        name, fmi, host, fmu_paths, fmu3_paths, tmp_path, own_libpython):
     fmu = Unpacked((fmu_paths if fmi == "2" else fmu3_paths)[name], tmp_path / "fmu")
     rows, run = fmu.native(host, BARE)
     assert run.returncode == 0, run.stdout + run.stderr
     # the loader loaded the Python the FMU was built with: the one running this test
     lib, origin = _loaded_note(run.stderr)
     assert origin == "the Python the FMU was built with", run.stderr
-    assert Path(lib).resolve() == libpython().resolve()
+    assert Path(lib).resolve() == own_libpython.resolve()
     assert len(rows) == STEPS + 1 and len(rows[0]) == len(fmu.outputs)
     expected = fmu.fmpy()
     assert rows == expected       # every output at every point, bit for bit
     assert len({tuple(r) for r in rows}) > 1, f"{name} did not move"
 
 
-def test_the_fmus_binary_is_the_loader_and_pythonfmus_bridge_is_beside_it(fmu_paths):
+def test_the_fmus_binary_is_the_loader_and_pythonfmus_bridge_is_beside_it(fmu_paths,
+                                                                          own_libpython):
     bridge = Path(pythonfmu.__file__).parent / "resources" / "binaries" \
         / "linux64" / "libpythonfmu-export.so"
     with zipfile.ZipFile(fmu_paths["WmrPlant"]) as z:
@@ -173,7 +192,7 @@ def test_the_fmus_binary_is_the_loader_and_pythonfmus_bridge_is_beside_it(fmu_pa
         assert z.read("binaries/linux64/libpythonfmu-export.so") == bridge.read_bytes()
         lib, home, _ = z.read("resources/formation_cosim_python.txt").decode().splitlines()
     assert binary != bridge.read_bytes()
-    assert Path(lib).resolve() == libpython().resolve() and home == sys.base_prefix
+    assert Path(lib).resolve() == own_libpython.resolve() and home == sys.base_prefix
 
 
 @pytest.mark.parametrize("fmi", ["2", "3"])
@@ -202,14 +221,12 @@ def test_pythonfmus_bridge_alone_fails_in_a_bare_native_host(host, fmu_paths, tm
     assert run.returncode == 2 and "undefined symbol: _Py" in run.stdout, run.stdout
 
 
-def test_a_native_host_with_python_preloaded_is_used_as_it_is(host, fmu_paths, tmp_path):
+def test_a_native_host_with_python_preloaded_is_used_as_it_is(
+        host, fmu_paths, tmp_path, own_libpython):
     """With LD_PRELOAD (and PYTHONHOME), as before the loader: the process has Python,
     so the loader loads none and says nothing; the results are the same."""
-    lib = libpython()
-    if lib is None:
-        pytest.skip("the Python running the tests has no shared library")
     fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
-    env = dict(BARE, LD_PRELOAD=str(lib), PYTHONHOME=sys.base_prefix)
+    env = dict(BARE, LD_PRELOAD=str(own_libpython), PYTHONHOME=sys.base_prefix)
     rows, run = fmu.native(host, env, steps=50)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "formation-cosim loader" not in run.stderr
@@ -238,15 +255,13 @@ def test_a_library_that_is_not_python_is_refused(host, fmu_paths, tmp_path):
            "library" in run.stderr
 
 
-def test_the_variable_wins_over_the_recorded_python(host, fmu_paths, tmp_path):
-    lib = libpython()
-    if lib is None:
-        pytest.skip("the Python running the tests has no shared library")
-    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
-    _break_record(fmu, tmp_path)
-    rows, run = fmu.native(host, dict(BARE, FORMATION_COSIM_LIBPYTHON=str(lib)), steps=20)
+def test_the_variable_wins_over_the_recorded_python(host, fmu_paths, tmp_path,
+                                                    own_libpython):
+    fmu = _without_record(fmu_paths["WmrPlant"], tmp_path)
+    lib = str(own_libpython)
+    rows, run = fmu.native(host, dict(BARE, FORMATION_COSIM_LIBPYTHON=lib), steps=20)
     assert run.returncode == 0, run.stderr
-    assert _loaded_note(run.stderr) == (str(lib), "FORMATION_COSIM_LIBPYTHON")
+    assert _loaded_note(run.stderr) == (lib, "FORMATION_COSIM_LIBPYTHON")
     assert rows == fmu.fmpy(steps=20)
 
 
@@ -264,8 +279,7 @@ def test_an_unfindable_recorded_python_falls_to_python3_on_path(host, fmu_paths,
     system = _system_python3()
     if system is None:
         pytest.skip("no /usr/bin/python3 with a shared library")
-    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
-    _break_record(fmu, tmp_path)
+    fmu = _without_record(fmu_paths["WmrPlant"], tmp_path)
     rows, run = fmu.native(host, BARE, steps=20)
     assert run.returncode == 0, run.stdout + run.stderr
     assert _loaded_note(run.stderr) == (system[0], "python3 on PATH, /usr/bin/python3")
@@ -281,9 +295,6 @@ def _loader_cache():
     return dict(re.findall(r"(libpython3\.\d+\.so\.1\.0) \(.*\) => (\S+)", cache))
 
 
-def _break_record(fmu, tmp_path):
-    (fmu.folder / "resources" / "formation_cosim_python.txt").write_text(
-        f"{tmp_path}/gone/libpython3.11.so\n{tmp_path}/gone\n{tmp_path}/gone/python\n")
 
 
 def test_with_no_record_and_no_python3_the_loaders_search_is_last(host, fmu_paths, tmp_path):
@@ -292,8 +303,7 @@ def test_with_no_record_and_no_python3_the_loaders_search_is_last(host, fmu_path
     cached = _loader_cache()
     if not cached:
         pytest.skip("no libpython3.X.so.1.0 in the dynamic loader's cache")
-    fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
-    _break_record(fmu, tmp_path)
+    fmu = _without_record(fmu_paths["WmrPlant"], tmp_path)
     rows, run = fmu.native(host, {"PATH": str(tmp_path / "empty")}, steps=20)
     assert run.returncode == 0, run.stdout + run.stderr
     first = max(cached, key=lambda name: int(name.split(".")[1]))
@@ -314,8 +324,7 @@ def test_with_no_python_anywhere_instantiation_fails_naming_every_place_searched
     how to point the FMU at a Python."""
     if not _can_hide_files():
         pytest.skip("needs unshare -m (a private mount namespace) to hide libpython")
-    fmu = Unpacked((fmu_paths if fmi == "2" else fmu3_paths)["WmrPlant"], tmp_path / "fmu")
-    _break_record(fmu, tmp_path)
+    fmu = _without_record((fmu_paths if fmi == "2" else fmu3_paths)["WmrPlant"], tmp_path)
     mount = shutil.which("mount") or "/bin/mount"
     hide = " && ".join(f"{mount} --bind /dev/null {path}" for path in
                        sorted(set(_loader_cache().values()))) or "true"
@@ -325,7 +334,7 @@ def test_with_no_python_anywhere_instantiation_fails_naming_every_place_searched
                          capture_output=True, text=True, timeout=TIMEOUT,
                          env={"PATH": str(tmp_path / "empty")})
     assert run.returncode == 3, run.stdout + run.stderr
-    assert "Instantiate" in run.stdout and "failed" in run.stdout
+    assert run.stdout == "instantiation failed\n"
     line, = [s for s in run.stderr.splitlines() if "formation-cosim loader" in s]
     for searched in ("no CPython 3 shared library found for this FMU's Python code; "
                      "searched FORMATION_COSIM_LIBPYTHON (not set)",

@@ -97,80 +97,132 @@ static void print_row(double t)
     printf("\n");
 }
 
-#define CHECK(call) do { if ((call) > 1) { printf("%s failed\n", #call); return 4; } } while (0)
+/* one FMI version's calls behind one signature each; nonzero = an error status */
+struct fmi {
+    void *(*instantiate)(void *h, const char *token, const char *resources);
+    int (*set)(void *c, const struct values *v, const double *val);
+    int (*get)(void *c, struct values *v);
+    int (*initialize)(void *c);          /* FMI 2.0's setup, enter and exit */
+    int (*step)(void *c, double t, double h);
+    int (*terminate)(void *c);           /* terminate, then free */
+};
 
-static int run2(void *h, const char *guid, const char *resources, long n, double step)
+static void *fn[16];                     /* the FMU's functions, in the order of load */
+#define F(k, TYPE) ((TYPE *)fn[k])
+
+static void load(void *h, const char *const names[])
 {
-    fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
-    fmi2InstantiateTYPE *inst = (fmi2InstantiateTYPE *)symbol(h, "fmi2Instantiate");
-    fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)symbol(h, "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter =
-        (fmi2EnterInitializationModeTYPE *)symbol(h, "fmi2EnterInitializationMode");
-    fmi2ExitInitializationModeTYPE *leave =
-        (fmi2ExitInitializationModeTYPE *)symbol(h, "fmi2ExitInitializationMode");
-    fmi2SetRealTYPE *set = (fmi2SetRealTYPE *)symbol(h, "fmi2SetReal");
-    fmi2GetRealTYPE *get = (fmi2GetRealTYPE *)symbol(h, "fmi2GetReal");
-    fmi2DoStepTYPE *dostep = (fmi2DoStepTYPE *)symbol(h, "fmi2DoStep");
-    fmi2TerminateTYPE *term = (fmi2TerminateTYPE *)symbol(h, "fmi2Terminate");
-    fmi2FreeInstanceTYPE *freei = (fmi2FreeInstanceTYPE *)symbol(h, "fmi2FreeInstance");
-    fmi2Component c = inst("native", fmi2CoSimulation, guid, resources, &cb, fmi2False, fmi2True);
-    if (!c) {
-        printf("fmi2Instantiate failed\n");
-        return 3;
-    }
-    CHECK(set(c, params.vr, params.n, params.val));
-    CHECK(set(c, inputs.vr, inputs.n, ramp(0)));
-    CHECK(setup(c, fmi2False, 0.0, 0.0, fmi2False, 0.0));
-    CHECK(enter(c));
-    CHECK(leave(c));
-    CHECK(get(c, outputs.vr, outputs.n, outputs.val));
-    print_row(0.0);
-    for (long k = 0; k < n; k++) {
-        CHECK(set(c, inputs.vr, inputs.n, ramp(k)));
-        CHECK(dostep(c, (double)k * step, step, fmi2True));
-        CHECK(get(c, outputs.vr, outputs.n, outputs.val));
-        print_row((double)(k + 1) * step);
-    }
-    CHECK(term(c));
-    freei(c);
-    return 0;
+    for (int k = 0; names[k]; k++)
+        fn[k] = symbol(h, names[k]);
 }
 
-static int run3(void *h, const char *token, const char *resources, long n, double step)
+static void *instantiate2(void *h, const char *guid, const char *resources)
 {
-    fmi3InstantiateCoSimulationTYPE *inst =
-        (fmi3InstantiateCoSimulationTYPE *)symbol(h, "fmi3InstantiateCoSimulation");
-    fmi3EnterInitializationModeTYPE *enter =
-        (fmi3EnterInitializationModeTYPE *)symbol(h, "fmi3EnterInitializationMode");
-    fmi3ExitInitializationModeTYPE *leave =
-        (fmi3ExitInitializationModeTYPE *)symbol(h, "fmi3ExitInitializationMode");
-    fmi3SetFloat64TYPE *set = (fmi3SetFloat64TYPE *)symbol(h, "fmi3SetFloat64");
-    fmi3GetFloat64TYPE *get = (fmi3GetFloat64TYPE *)symbol(h, "fmi3GetFloat64");
-    fmi3DoStepTYPE *dostep = (fmi3DoStepTYPE *)symbol(h, "fmi3DoStep");
-    fmi3TerminateTYPE *term = (fmi3TerminateTYPE *)symbol(h, "fmi3Terminate");
-    fmi3FreeInstanceTYPE *freei = (fmi3FreeInstanceTYPE *)symbol(h, "fmi3FreeInstance");
+    static fmi2CallbackFunctions cb = {logger2, calloc, free, NULL, NULL};
+    static const char *const names[] = {"fmi2Instantiate", "fmi2SetReal", "fmi2GetReal",
+        "fmi2SetupExperiment", "fmi2EnterInitializationMode", "fmi2ExitInitializationMode",
+        "fmi2DoStep", "fmi2Terminate", "fmi2FreeInstance", NULL};
+    load(h, names);
+    return F(0, fmi2InstantiateTYPE)("native", fmi2CoSimulation, guid, resources, &cb,
+                                     fmi2False, fmi2True);
+}
+
+static int set2(void *c, const struct values *v, const double *val)
+{
+    return F(1, fmi2SetRealTYPE)(c, v->vr, v->n, val) > fmi2Warning;
+}
+
+static int get2(void *c, struct values *v)
+{
+    return F(2, fmi2GetRealTYPE)(c, v->vr, v->n, v->val) > fmi2Warning;
+}
+
+static int initialize2(void *c)
+{
+    return F(3, fmi2SetupExperimentTYPE)(c, fmi2False, 0.0, 0.0, fmi2False, 0.0) > fmi2Warning
+        || F(4, fmi2EnterInitializationModeTYPE)(c) > fmi2Warning
+        || F(5, fmi2ExitInitializationModeTYPE)(c) > fmi2Warning;
+}
+
+static int step2(void *c, double t, double h)
+{
+    return F(6, fmi2DoStepTYPE)(c, t, h, fmi2True) > fmi2Warning;
+}
+
+static int terminate2(void *c)
+{
+    int bad = F(7, fmi2TerminateTYPE)(c) > fmi2Warning;
+    F(8, fmi2FreeInstanceTYPE)(c);
+    return bad;
+}
+
+static void *instantiate3(void *h, const char *token, const char *resources)
+{
+    static const char *const names[] = {"fmi3InstantiateCoSimulation", "fmi3SetFloat64",
+        "fmi3GetFloat64", "fmi3EnterInitializationMode", "fmi3ExitInitializationMode",
+        "fmi3DoStep", "fmi3Terminate", "fmi3FreeInstance", NULL};
+    load(h, names);
+    return F(0, fmi3InstantiateCoSimulationTYPE)("native", token, resources, fmi3False,
+                                                 fmi3True, fmi3False, fmi3False, NULL, 0,
+                                                 NULL, logger3, NULL);
+}
+
+static int set3(void *c, const struct values *v, const double *val)
+{
+    return F(1, fmi3SetFloat64TYPE)(c, v->vr, v->n, val, v->n) > fmi3Warning;
+}
+
+static int get3(void *c, struct values *v)
+{
+    return F(2, fmi3GetFloat64TYPE)(c, v->vr, v->n, v->val, v->n) > fmi3Warning;
+}
+
+static int initialize3(void *c)
+{
+    return F(3, fmi3EnterInitializationModeTYPE)(c, fmi3False, 0.0, 0.0, fmi3False, 0.0)
+        > fmi3Warning || F(4, fmi3ExitInitializationModeTYPE)(c) > fmi3Warning;
+}
+
+static int step3(void *c, double t, double h)
+{
     fmi3Boolean event, terminate, early;
     fmi3Float64 last;
-    fmi3Instance c = inst("native", token, resources, fmi3False, fmi3True, fmi3False,
-                          fmi3False, NULL, 0, NULL, logger3, NULL);
+    return F(5, fmi3DoStepTYPE)(c, t, h, fmi3True, &event, &terminate, &early, &last)
+        > fmi3Warning;
+}
+
+static int terminate3(void *c)
+{
+    int bad = F(6, fmi3TerminateTYPE)(c) > fmi3Warning;
+    F(7, fmi3FreeInstanceTYPE)(c);
+    return bad;
+}
+
+static const struct fmi FMI2 = {instantiate2, set2, get2, initialize2, step2, terminate2};
+static const struct fmi FMI3 = {instantiate3, set3, get3, initialize3, step3, terminate3};
+
+#define CHECK(call) do { if (call) { printf("%s failed\n", #call); return 4; } } while (0)
+
+static int run(const struct fmi *fmi, void *h, const char *token, const char *resources,
+               long n, double step)
+{
+    void *c = fmi->instantiate(h, token, resources);
     if (!c) {
-        printf("fmi3InstantiateCoSimulation failed\n");
+        printf("instantiation failed\n");
         return 3;
     }
-    CHECK(set(c, params.vr, params.n, params.val, params.n));
-    CHECK(set(c, inputs.vr, inputs.n, ramp(0), inputs.n));
-    CHECK(enter(c, fmi3False, 0.0, 0.0, fmi3False, 0.0));
-    CHECK(leave(c));
-    CHECK(get(c, outputs.vr, outputs.n, outputs.val, outputs.n));
+    CHECK(fmi->set(c, &params, params.val));
+    CHECK(fmi->set(c, &inputs, ramp(0)));
+    CHECK(fmi->initialize(c));
+    CHECK(fmi->get(c, &outputs));
     print_row(0.0);
     for (long k = 0; k < n; k++) {
-        CHECK(set(c, inputs.vr, inputs.n, ramp(k), inputs.n));
-        CHECK(dostep(c, (double)k * step, step, fmi3True, &event, &terminate, &early, &last));
-        CHECK(get(c, outputs.vr, outputs.n, outputs.val, outputs.n));
+        CHECK(fmi->set(c, &inputs, ramp(k)));
+        CHECK(fmi->step(c, (double)k * step, step));
+        CHECK(fmi->get(c, &outputs));
         print_row((double)(k + 1) * step);
     }
-    CHECK(term(c));
-    freei(c);
+    CHECK(fmi->terminate(c));
     return 0;
 }
 
@@ -190,7 +242,6 @@ int main(int argc, char **argv)
         printf("dlopen failed: %s\n", dlerror());
         return 2;
     }
-    if (strcmp(argv[1], "3") == 0)
-        return run3(h, argv[3], argv[4], atol(argv[5]), strtod(argv[6], NULL));
-    return run2(h, argv[3], argv[4], atol(argv[5]), strtod(argv[6], NULL));
+    return run(strcmp(argv[1], "3") == 0 ? &FMI3 : &FMI2, h, argv[3], argv[4], atol(argv[5]),
+               strtod(argv[6], NULL));
 }
