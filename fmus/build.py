@@ -39,6 +39,7 @@ import hashlib
 import json
 import logging
 import os
+import runpy
 import shutil
 import subprocess
 import sys
@@ -208,9 +209,9 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
     contents = [(str(f.relative_to(PROJECT_ROOT)), f.read_bytes()) for f in sources]
     contents += [(arc, p.read_bytes()) for p, arc in user_files]
     contents.append((script, text.encode()))
-    loader = _loader(fmi)
+    loader = _loader_key(fmi)
     if loader is not None:
-        contents += [("loader", loader[0]), ("loader-record", loader[1].encode())]
+        contents.append(("fmus/loader", loader))
     digest = _digest(name, contents, fmi)
     target = out_dir / f"{name}.fmu"
     stamp = out_dir / f"{name}.fmu.sha256"
@@ -308,9 +309,11 @@ def _build(fmi: str, staged: Path, out: Path, project: List[Path]) -> Path:
     else:
         from pythonfmu3.builder import FmuBuilder as Fmu3Builder
         built = Path(Fmu3Builder.build_FMU(staged, dest=out, project_files=project))
-    loader = _loader(fmi)
-    if loader is not None:
-        _install_loader(built, fmi, *loader)
+    cc, record, why = _loader_plan(fmi)
+    if cc is None:
+        _say_no_loader(fmi, why)
+    else:
+        _install_loader(built, fmi, _compiled_loader(fmi, cc), record)
     return built
 
 
@@ -320,46 +323,63 @@ def _compiler() -> Optional[str]:
 
 
 @functools.lru_cache(maxsize=None)
-def _loader(fmi: str) -> Optional[Tuple[bytes, str]]:
-    """``(library, record)`` of the Python loader for FMUs of FMI version ``fmi``: the
-    compiled loader and the answer of ``ask_python.py`` run by this interpreter. None
-    (and one logged line, once per process) where it is not built: not Linux, or no C
-    compiler, or the compiler fails."""
-    why = None
-    cc = _compiler()
+def _loader_plan(fmi: str) -> Tuple[Optional[str], str, str]:
+    """How FMUs of FMI version ``fmi`` get their Python loader: ``(compiler, record,
+    why)``. ``record`` is ``ask_python.py``'s answer for this interpreter; ``compiler``
+    is None, and ``why`` says why, where the loader is not built."""
     if not sys.platform.startswith("linux"):
-        why = f"the loader is built on Linux only, not {sys.platform}"
-    elif cc is None:
-        why = "no C compiler ($CC, cc or gcc)"
-    if why is None:
-        import fmpy
-        ask = (LOADER_DIR / "ask_python.py").read_text(encoding="utf-8")
-        with tempfile.TemporaryDirectory(prefix="fcosim_loader_") as tmp:
-            lib = Path(tmp) / "loader.so"
-            command = [cc, "-std=c99", "-O2", "-Wall", "-shared", "-fPIC",
-                       "-fvisibility=hidden", f"-I{Path(fmpy.__file__).parent / 'c-code'}",
-                       f"-DFCOSIM_RECORD={json.dumps(LOADER_RECORD)}",
-                       f"-DFCOSIM_BRIDGE={json.dumps(LOADER_BRIDGE)}",
-                       f"-DFCOSIM_ASK_PYTHON={json.dumps(ask)}",
-                       *(str(LOADER_DIR / f) for f in _LOADER_SOURCES[fmi]),
-                       "-o", str(lib), "-ldl", "-lpthread"]
-            try:
-                done = subprocess.run(command, capture_output=True, text=True,
-                                      timeout=_LOADER_TIMEOUT)
-                if done.returncode != 0:
-                    first = (done.stderr.strip().splitlines() or ["no message"])[0]
-                    why = f"{cc} failed on fmus/loader: {first}"
-                else:
-                    record = subprocess.run([sys.executable, str(LOADER_DIR / "ask_python.py")],
-                                            capture_output=True, text=True, check=True,
-                                            timeout=_LOADER_TIMEOUT).stdout
-                    return lib.read_bytes(), record
-            except (OSError, subprocess.SubprocessError) as exc:
-                why = f"{cc} could not compile fmus/loader: {exc}"
+        return None, "", f"the loader is built on Linux only, not {sys.platform}"
+    cc = _compiler()
+    if cc is None:
+        return None, "", "no C compiler ($CC, cc or gcc)"
+    ask = runpy.run_path(str(LOADER_DIR / "ask_python.py"), run_name="ask_python")
+    return cc, ask["answer"](), ""
+
+
+def _loader_key(fmi: str) -> Optional[bytes]:
+    """What the FMU's loader is made of, for the build's digest (None: no loader)."""
+    cc, record, _ = _loader_plan(fmi)
+    if cc is None:
+        return None
+    files = ("ask_python.py", "loader.h", *_LOADER_SOURCES[fmi])
+    return b"\0".join([cc.encode(), record.encode(),
+                       *((LOADER_DIR / f).read_bytes() for f in files)])
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_loader(fmi: str, cc: str) -> bytes:
+    """The loader for FMI version ``fmi``, compiled by ``cc`` with fmpy's FMI headers;
+    a compiler that fails is refused in one line (``CC=none`` builds without it)."""
+    import fmpy
+    ask = (LOADER_DIR / "ask_python.py").read_text(encoding="utf-8")
+    with tempfile.TemporaryDirectory(prefix="fcosim_loader_") as tmp:
+        lib = Path(tmp) / "loader.so"
+        command = [cc, "-std=c99", "-O2", "-Wall", "-shared", "-fPIC", "-fvisibility=hidden",
+                   f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                   f"-DFCOSIM_RECORD={json.dumps(LOADER_RECORD)}",
+                   f"-DFCOSIM_BRIDGE={json.dumps(LOADER_BRIDGE)}",
+                   f"-DFCOSIM_ASK_PYTHON={json.dumps(ask)}",
+                   *(str(LOADER_DIR / f) for f in _LOADER_SOURCES[fmi]),
+                   "-o", str(lib), "-ldl", "-lpthread"]
+        try:
+            done = subprocess.run(command, capture_output=True, text=True,
+                                  timeout=_LOADER_TIMEOUT)
+            problem = None if done.returncode == 0 else \
+                (done.stderr.strip().splitlines() or [f"exit status {done.returncode}"])[0]
+        except (OSError, subprocess.SubprocessError) as exc:
+            problem = str(exc)
+        if problem is not None:
+            raise BlockError(f"{cc} cannot compile the FMUs' Python loader (fmus/loader): "
+                             f"{problem}; fix the compiler, or build without the loader "
+                             "with CC=none")
+        return lib.read_bytes()
+
+
+@functools.lru_cache(maxsize=None)
+def _say_no_loader(fmi: str, why: str) -> None:
     log.warning("FMI %s FMUs are built without their Python loader (%s): a native host "
-                "must preload libpython, see docs/interop.md", "3.0" if fmi == "3" else "2.0",
-                why)
-    return None
+                "must preload libpython, see docs/interop.md",
+                "3.0" if fmi == "3" else "2.0", why)
 
 
 def _install_loader(fmu: Path, fmi: str, library: bytes, record: str) -> None:

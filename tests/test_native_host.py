@@ -357,16 +357,23 @@ def test_a_python_host_gets_no_second_python(fmu_paths, tmp_path):
     assert pythons() == before
 
 
-def test_without_a_compiler_the_fmu_is_built_as_pythonfmu_makes_it(
-        tmp_path, monkeypatch, caplog):
+@pytest.fixture
+def fresh_loader_plan():
+    """fmus.build decides on the loader once per process: decide again, and again after."""
     from fmus import build
+    build._loader_plan.cache_clear()
+    build._say_no_loader.cache_clear()
+    yield build
+    build._loader_plan.cache_clear()
+    build._say_no_loader.cache_clear()
+
+
+def test_without_a_compiler_the_fmu_is_built_as_pythonfmu_makes_it(
+        tmp_path, monkeypatch, caplog, fresh_loader_plan):
     monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    build._loader.cache_clear()
-    try:
-        with caplog.at_level("WARNING", logger="fmus.build"):
-            fmu = build.build_block("WmrPlant", tmp_path / "out", force=True)
-    finally:
-        build._loader.cache_clear()
+    with caplog.at_level("WARNING", logger="fmus.build"):
+        fmu = fresh_loader_plan.build_block("WmrPlant", tmp_path / "out", force=True)
+        fresh_loader_plan.build_block("EightTrajectory", tmp_path / "out", force=True)
     lines = [r.getMessage() for r in caplog.records if r.name == "fmus.build"]
     assert lines == ["FMI 2.0 FMUs are built without their Python loader (no C compiler "
                      "($CC, cc or gcc)): a native host must preload libpython, see "
@@ -378,3 +385,16 @@ def test_without_a_compiler_the_fmu_is_built_as_pythonfmu_makes_it(
         assert z.read("binaries/linux64/WmrPlant.so") == bridge.read_bytes()
     assert "binaries/linux64/libpythonfmu-export.so" not in names
     assert "resources/formation_cosim_python.txt" not in names
+
+
+def test_a_compiler_that_fails_is_refused_in_one_line(tmp_path, monkeypatch,
+                                                      fresh_loader_plan):
+    from blocks import BlockError
+    false = shutil.which("false")
+    monkeypatch.setenv("CC", false)
+    with pytest.raises(BlockError) as exc:
+        fresh_loader_plan.build_block("WmrPlant", tmp_path / "out", force=True)
+    assert str(exc.value) == (f"{false} cannot compile the FMUs' Python loader "
+                              "(fmus/loader): exit status 1; fix the compiler, or build "
+                              "without the loader with CC=none")
+    assert not (tmp_path / "out" / "WmrPlant.fmu").exists()
