@@ -213,6 +213,18 @@ def test_the_loader_exports_every_function_of_the_bridge_and_nothing_else(
     assert exports(fmu.binary) == fmi_functions
 
 
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_the_record_is_found_under_a_folder_with_a_space(fmi, host, fmu_paths, fmu3_paths,
+                                                         tmp_path):
+    """FMI 2.0 gives the resources as a file: URI (%20 for the space), FMI 3.0 as a path."""
+    fmu = Unpacked((fmu_paths if fmi == "2" else fmu3_paths)["WmrPlant"],
+                   tmp_path / "an FMU")
+    assert (" " in fmu.resources) == (fmi == "3")
+    rows, run = fmu.native(host, BARE, steps=5)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert _loaded_note(run.stderr)[1] == "the Python the FMU was built with"
+
+
 def test_pythonfmus_bridge_alone_fails_in_a_bare_native_host(host, fmu_paths, tmp_path):
     """What the loader is for: the bridge without it cannot be loaded."""
     fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")

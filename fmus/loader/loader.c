@@ -17,6 +17,7 @@
 #define _GNU_SOURCE
 #include "loader.h"
 
+#include <ctype.h>
 #include <dlfcn.h>
 #include <fcntl.h>
 #include <limits.h>
@@ -201,7 +202,8 @@ static void resource_dir(const char *location, char *out, size_t n)
         }
         for (; *p && k + 1 < n; p++) {
             unsigned v;
-            if (p[0] == '%' && sscanf(p + 1, "%2x", &v) == 1) {
+            if (p[0] == '%' && isxdigit((unsigned char)p[1]) && isxdigit((unsigned char)p[2])
+                    && sscanf(p + 1, "%2x", &v) == 1) {
                 out[k++] = (char)v;
                 p += 2;
             } else {
