@@ -17,6 +17,14 @@ FMI version and the FMU's name is written next to the FMU (``NAME.fmu.sha256``);
 build whose digest matches is skipped. FMI 3.0 FMUs go to folders of their own by
 default (``fmus/build/fmi3``), as both versions of a block are named ``NAME.fmu``.
 
+On Linux, where a C compiler exists (``$CC``, ``cc`` or ``gcc``), each FMU's binary
+is the Python loader of ``fmus/loader`` (``docs/interop.md``, "A native host"),
+compiled at build time with fmpy's FMI headers: it loads a CPython 3 shared library
+when the host process has none, then pythonfmu's bridge, shipped beside it as
+``libpythonfmu-export.so``, and forwards every FMI call to it. The interpreter that
+builds the FMU is recorded in ``resources/formation_cosim_python.txt``. Without a
+compiler the FMU is built as pythonfmu makes it, and the build says so in one line.
+
 Builds are safe under concurrency: one build of an FMU at a time holds the file lock
 ``.NAME.fmu.lock`` in ``out_dir``; a second process (a concurrent first run) waits for
 it, then finds the FMU up to date and uses it. The FMU and its digest are written
@@ -26,12 +34,17 @@ place), so a reader never sees a half-written archive.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
+import json
 import logging
 import os
+import runpy
 import shutil
+import subprocess
 import sys
 import tempfile
+import zipfile
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple
 
@@ -55,6 +68,16 @@ FMI_VERSIONS = ("2", "3")
 # the files of fmus/ an FMU of each version does not need (the other version's slave)
 _NOT_BUNDLED = {"2": {"build.py", "base3.py"}, "3": {"build.py", "base.py"}}
 _TAKEN = set(_PACKAGES) | {"pythonfmu", "pythonfmu3"}
+
+# The Python loader (fmus/loader, docs/interop.md): its C sources per FMI version, the
+# platform folder whose library it replaces, the name pythonfmu's bridge keeps beside
+# it, and the resource that records the building interpreter (ask_python.py's answer)
+LOADER_DIR = Path(__file__).resolve().parent / "loader"
+_LOADER_SOURCES = {"2": ("loader.c", "fmi2.c"), "3": ("loader.c", "fmi3.c")}
+_LOADER_PLATFORM = {"2": "binaries/linux64", "3": "binaries/x86_64-linux"}
+LOADER_BRIDGE = "libpythonfmu-export.so"
+LOADER_RECORD = "formation_cosim_python.txt"
+_LOADER_TIMEOUT = 120    # [s] to compile it
 
 
 def _fmi(fmi) -> str:
@@ -186,6 +209,9 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
     contents = [(str(f.relative_to(PROJECT_ROOT)), f.read_bytes()) for f in sources]
     contents += [(arc, p.read_bytes()) for p, arc in user_files]
     contents.append((script, text.encode()))
+    loader = _loader_key(fmi)
+    if loader is not None:
+        contents.append(("fmus/loader", loader))
     digest = _digest(name, contents, fmi)
     target = out_dir / f"{name}.fmu"
     stamp = out_dir / f"{name}.fmu.sha256"
@@ -279,6 +305,104 @@ def _build(fmi: str, staged: Path, out: Path, project: List[Path]) -> Path:
     into the fresh folder ``out``; the FMU's path (each names it after its model)."""
     out.mkdir()
     if fmi == "2":
-        return Path(FmuBuilder.build_FMU(staged, dest=out, project_files=project))
-    from pythonfmu3.builder import FmuBuilder as Fmu3Builder
-    return Path(Fmu3Builder.build_FMU(staged, dest=out, project_files=project))
+        built = Path(FmuBuilder.build_FMU(staged, dest=out, project_files=project))
+    else:
+        from pythonfmu3.builder import FmuBuilder as Fmu3Builder
+        built = Path(Fmu3Builder.build_FMU(staged, dest=out, project_files=project))
+    cc, record, why = _loader_plan(fmi)
+    if cc is None:
+        _say_no_loader(fmi, why)
+    else:
+        _install_loader(built, fmi, _compiled_loader(fmi, cc), record)
+    return built
+
+
+def _compiler() -> Optional[str]:
+    cc = os.environ.get("CC")
+    return shutil.which(cc) if cc else (shutil.which("cc") or shutil.which("gcc"))
+
+
+@functools.lru_cache(maxsize=None)
+def _loader_plan(fmi: str) -> Tuple[Optional[str], str, str]:
+    """How FMUs of FMI version ``fmi`` get their Python loader: ``(compiler, record,
+    why)``. ``record`` is ``ask_python.py``'s answer for this interpreter; ``compiler``
+    is None, and ``why`` says why, where the loader is not built."""
+    if not sys.platform.startswith("linux"):
+        return None, "", f"the loader is built on Linux only, not {sys.platform}"
+    cc = _compiler()
+    if cc is None:
+        return None, "", "no C compiler ($CC, cc or gcc)"
+    ask = runpy.run_path(str(LOADER_DIR / "ask_python.py"), run_name="ask_python")
+    return cc, ask["answer"](), ""
+
+
+def _loader_key(fmi: str) -> Optional[bytes]:
+    """What the FMU's loader is made of, for the build's digest (None: no loader)."""
+    cc, record, _ = _loader_plan(fmi)
+    if cc is None:
+        return None
+    files = ("ask_python.py", "loader.h", *_LOADER_SOURCES[fmi])
+    return b"\0".join([cc.encode(), record.encode(),
+                       *((LOADER_DIR / f).read_bytes() for f in files)])
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_loader(fmi: str, cc: str) -> bytes:
+    """The loader for FMI version ``fmi``, compiled by ``cc`` with fmpy's FMI headers;
+    a compiler that fails is refused in one line (``CC=none`` builds without it)."""
+    import fmpy
+    ask = (LOADER_DIR / "ask_python.py").read_text(encoding="utf-8")
+    with tempfile.TemporaryDirectory(prefix="fcosim_loader_") as tmp:
+        lib = Path(tmp) / "loader.so"
+        command = [cc, "-std=c99", "-O2", "-Wall", "-shared", "-fPIC", "-fvisibility=hidden",
+                   f"-I{Path(fmpy.__file__).parent / 'c-code'}",
+                   f"-DFCOSIM_RECORD={json.dumps(LOADER_RECORD)}",
+                   f"-DFCOSIM_BRIDGE={json.dumps(LOADER_BRIDGE)}",
+                   f"-DFCOSIM_ASK_PYTHON={json.dumps(ask)}",
+                   *(str(LOADER_DIR / f) for f in _LOADER_SOURCES[fmi]),
+                   "-o", str(lib), "-ldl", "-lpthread"]
+        try:
+            done = subprocess.run(command, capture_output=True, text=True,
+                                  timeout=_LOADER_TIMEOUT)
+            problem = None if done.returncode == 0 else \
+                (done.stderr.strip().splitlines() or [f"exit status {done.returncode}"])[0]
+        except (OSError, subprocess.SubprocessError) as exc:
+            problem = str(exc)
+        if problem is not None:
+            raise BlockError(f"{cc} cannot compile the FMUs' Python loader (fmus/loader): "
+                             f"{problem}; fix the compiler, or build without the loader "
+                             "with CC=none")
+        return lib.read_bytes()
+
+
+@functools.lru_cache(maxsize=None)
+def _say_no_loader(fmi: str, why: str) -> None:
+    log.warning("FMI %s FMUs are built without their Python loader (%s): a native host "
+                "must preload libpython, see docs/interop.md",
+                "3.0" if fmi == "3" else "2.0", why)
+
+
+def _install_loader(fmu: Path, fmi: str, library: bytes, record: str) -> None:
+    """Make the loader the binary of the FMU ``fmu`` (rewritten in place): pythonfmu's
+    bridge moves beside it as ``LOADER_BRIDGE`` and the record goes to ``resources/``."""
+    folder = _LOADER_PLATFORM[fmi]
+    with zipfile.ZipFile(fmu) as z:
+        members = [(info, z.read(info)) for info in z.infolist()]
+    binaries = [info.filename for info, _ in members
+                if info.filename.startswith(folder + "/") and info.filename.endswith(".so")]
+    if len(binaries) != 1:
+        raise RuntimeError(f"{fmu.name}: expected one library in {folder}/, found "
+                           f"{binaries}; pythonfmu's layout changed")
+    rebuilt = fmu.with_name(fmu.name + ".loader")
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for info, data in members:
+            if info.filename == binaries[0]:
+                z.writestr(info, library)
+                bridge = zipfile.ZipInfo(f"{folder}/{LOADER_BRIDGE}", info.date_time)
+                bridge.compress_type, bridge.external_attr = (info.compress_type,
+                                                              info.external_attr)
+                z.writestr(bridge, data)
+            else:
+                z.writestr(info, data)
+        z.writestr(f"resources/{LOADER_RECORD}", record)
+    os.replace(rebuilt, fmu)
