@@ -380,7 +380,7 @@ def test_libcosim_in_a_bare_native_process_runs_the_wedge_ssp_equal_to_libcosimp
     libcosimpy's run of the same SSP in a Python process, bit for bit."""
     libcosimpy = pytest.importorskip("libcosimpy")
     import numpy as np
-    from orchestrator.networks.formation import preset
+    from orchestrator.formation.builder import preset
     from orchestrator.networks.ssp import export_ssp
     from orchestrator.running.peers import run_in_child
     lib_dir = Path(libcosimpy.__file__).parent / "libcosimc"
