@@ -25,7 +25,8 @@ from ..networks.network import Experiment, Network
 from .roles import Formation, formation_of, set_formation
 
 __all__ = ["Robot", "FormationSpec", "wedge", "tree", "build_network", "preset", "PRESETS",
-           "CONTROLLERS", "swap", "SwapReport", "ports", "ctrl_name", "paper_experiment"]
+           "CONTROLLERS", "swap", "SwapReport", "ports", "ctrl_name", "paper_experiment",
+           "check_tree"]
 
 log = logging.getLogger(__name__)
 
@@ -125,25 +126,60 @@ def _gains(fmu: str, role_gains: Dict[str, float], declared=None) -> Dict[str, f
     return {k: v for k, v in role_gains.items() if k in declared}
 
 
+def check_tree(robots: Sequence[Robot], where: str = "formation") -> Robot:
+    """Refuse what is not one tree of leaders in one line naming ``where``: two robots
+    of one name, a leader that is no robot, a cycle of leaders, not exactly one robot
+    without a leader (the one that follows the reference, returned).
+
+    One walk up from each robot that stops at the first robot already checked, so
+    every robot is walked once: linear in the number of robots, whatever the shape
+    (a chain of 100,000 is checked in a fraction of a second)."""
+    by_name: Dict[str, Robot] = {}
+    for r in robots:
+        if r.name in by_name:
+            raise NetworkError(f"{where}: two robots are named {r.name!r}; every robot "
+                               "needs its own name")
+        by_name[r.name] = r
+    for r in robots:
+        if r.leader is not None and r.leader not in by_name:
+            raise NetworkError(f"{where}: robot {r.name!r} follows unknown robot "
+                               f"{r.leader!r}; the robots are {_some(by_name)}")
+    done = set()                                  # robots whose chain ends at the root
+    for r in robots:
+        path: Dict[str, int] = {}                 # this walk, robot -> its place in it
+        cur = r
+        while cur.name not in done:
+            if cur.name in path:
+                loop = list(path)[path[cur.name]:] + [cur.name]
+                arrows = " -> ".join(loop[:20]) + (" -> ..." if len(loop) > 20 else "")
+                raise NetworkError(f"{where}: robots {_some(sorted(set(loop)))} "
+                                   f"follow each other in a cycle ({arrows}); "
+                                   "every chain of leaders must end at the robot that "
+                                   "follows the reference")
+            path[cur.name] = len(path)
+            if cur.leader is None:
+                break
+            cur = by_name[cur.leader]
+        done.update(path)
+    roots = [r for r in robots if r.leader is None]
+    if len(roots) != 1:
+        raise NetworkError(f"{where}: exactly one robot follows the reference (has no "
+                           f"leader); got {len(roots)}: "
+                           f"{_some({r.name: r for r in roots}) or 'none'}")
+    return roots[0]
+
+
+def _some(names, shown: int = 20) -> str:
+    """The first ``shown`` names, and how many more: a message stays one short line
+    for a formation of any size."""
+    names = list(names)
+    more = f" and {len(names) - shown} more" if len(names) > shown else ""
+    return ", ".join(names[:shown]) + more
+
+
 def build_network(spec: FormationSpec, name: str = "formation") -> Network:
+    root = check_tree(spec.robots)
     robots = {r.name: r for r in spec.robots}
-    if len(robots) != len(spec.robots):
-        raise NetworkError("formation: two robots share a name")
-    leaders = [r for r in spec.robots if r.leader is None]
-    if len(leaders) != 1:
-        raise NetworkError(f"formation: exactly one robot follows the reference, got "
-                           f"{len(leaders)} ({', '.join(r.name for r in leaders)})")
-    for r in spec.robots:
-        if r.leader is not None and r.leader not in robots:
-            raise NetworkError(f"formation: robot {r.name!r} follows unknown robot {r.leader!r}")
-    # refuse cycles in the tree
-    for r in spec.robots:
-        seen, cur = {r.name}, r
-        while cur.leader is not None:
-            cur = robots[cur.leader]
-            if cur.name in seen:
-                raise NetworkError(f"formation: robot {r.name!r} is in a following cycle")
-            seen.add(cur.name)
     net = Network(name=name, experiment=Experiment(**vars(spec.experiment)))
     net.add("reference", "EightTrajectory", **spec.reference)
     net.add("disturbance", "StepDisturbance", **schedule_parameters(spec.disturbance))
@@ -153,7 +189,9 @@ def build_network(spec: FormationSpec, name: str = "formation") -> Network:
     for r in spec.robots:
         is_leader = r.leader is None
         fmu = r.controller or (spec.leader_controller if is_leader else spec.follower_controller)
-        declared = declared_of.setdefault(fmu, ports(fmu).parameters)
+        if fmu not in declared_of:            # read each block's ports once
+            declared_of[fmu] = ports(fmu).parameters
+        declared = declared_of[fmu]
         role = LEADER_GAINS if is_leader else FOLLOWER_GAINS
         params = _gains(fmu, role, declared)
         if is_leader:
@@ -179,7 +217,7 @@ def build_network(spec: FormationSpec, name: str = "formation") -> Network:
         net.connect(f"{c}.v", f"{r.name}.v")
         net.connect(f"{c}.omega", f"{r.name}.omega")
         net.connect("disturbance.rho", f"{r.name}.rho")
-    set_formation(net, Formation("reference", leaders[0].name,
+    set_formation(net, Formation("reference", root.name,
                                  {r.name: r.leader for r in spec.robots if r.leader}))
     return net
 

@@ -72,8 +72,8 @@ from plant.dynamic import ROBOT_CLASSES, TURTLEBOT3_BURGER
 from ..errors import NetworkError, OutputExistsError
 from ..networks.network import Connection, Experiment, Network, save_toml
 from ..networks.ssp import export_ssp
-from .builder import (CONTROLLERS, FormationSpec, Robot, build_network, ctrl_name,
-                      paper_experiment)
+from .builder import (CONTROLLERS, FormationSpec, Robot, build_network, check_tree,
+                      ctrl_name, paper_experiment)
 from .roles import formation_of
 
 __all__ = ["FORMATIONS_DIR", "PRESET_FILES", "load_formation", "load_preset",
@@ -280,32 +280,7 @@ class _Parsed:
         return params
 
     def _check_tree(self) -> None:
-        names = [r.name for r in self.robots]
-        dup = sorted({n for n in names if names.count(n) > 1})
-        if dup:
-            raise NetworkError(f"{self.where}: two robots are named {dup[0]!r}; every robot "
-                               "needs its own name")
-        known = set(names)
-        for r in self.robots:
-            if r.leader is not None and r.leader not in known:
-                raise NetworkError(f"{self.where}: robot {r.name!r} follows unknown robot "
-                                   f"{r.leader!r}; the robots are {', '.join(names)}")
-        by_name = {r.name: r for r in self.robots}
-        for r in self.robots:
-            path, cur = [r.name], r
-            while cur.leader is not None:
-                cur = by_name[cur.leader]
-                if cur.name in path:
-                    loop = path[path.index(cur.name):] + [cur.name]
-                    raise NetworkError(f"{self.where}: robots {', '.join(sorted(set(loop)))} "
-                                       f"follow each other in a cycle ({' -> '.join(loop)}); "
-                                       "every chain of leaders must end at the robot that "
-                                       "follows the reference")
-                path.append(cur.name)
-        roots = [r.name for r in self.robots if r.leader is None]
-        if len(roots) != 1:
-            raise NetworkError(f"{self.where}: exactly one robot follows the reference (has no "
-                               f"leader); got {len(roots)}: {', '.join(roots)}")
+        check_tree(self.robots, self.where)
 
 
 def formation_from_dict(data: dict, where: str = "formation",
