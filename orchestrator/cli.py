@@ -54,7 +54,11 @@ def parse_set(text: str):
     inst, param = ref.strip().split(".", 1)
     if not inst or not param or not value.strip():
         raise NetworkError(f"--set {text!r}: expected INSTANCE.PARAM=VALUE")
-    return inst, param, parse_value(value)
+    value = parse_value(value)
+    if isinstance(value, float):          # 1e400, inf and nan read as floats
+        from .networks.network import number
+        number(value, f"--set {inst}.{param}")
+    return inst, param, value
 
 
 def parse_limit(text: str):
@@ -63,15 +67,13 @@ def parse_limit(text: str):
         raise NetworkError(f"--limit {text!r}: expected INSTANCE.OUTPUT=BOUND, for example "
                            "j_ctrl.e_L=2.0")
     ref, value = (x.strip() for x in text.split("="))
-    from .networks.network import split_ref
+    from .networks.network import number, split_ref
     inst, var = split_ref(ref, f"--limit {text!r}")
     try:
         bound = float(value)
     except ValueError:
         raise NetworkError(f"--limit {text!r}: {value!r} is not a number") from None
-    if not (bound > 0 and bound != float("inf")):
-        raise NetworkError(f"--limit {text!r}: the bound must be a positive finite number")
-    return f"{inst}.{var}", bound
+    return f"{inst}.{var}", number(bound, f"--limit {inst}.{var}", positive=True)
 
 
 def parse_swap(text: str):

@@ -55,14 +55,8 @@ from __future__ import annotations
 
 import math
 import re
-import sys
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 from controllers import DISTURBANCE_PRESETS
 from controllers.avoidance import SLOTS, obstacle_parameters
@@ -70,7 +64,7 @@ from controllers.link import CHANNELS
 from plant.dynamic import ROBOT_CLASSES, TURTLEBOT3_BURGER
 
 from ..errors import NetworkError, OutputExistsError
-from ..networks.network import Connection, Experiment, Network, save_toml
+from ..networks.network import Connection, Experiment, Network, number, read_toml, save_toml
 from ..networks.ssp import export_ssp
 from .builder import (CONTROLLERS, FormationSpec, Robot, build_network, check_tree,
                       ctrl_name, paper_experiment)
@@ -99,24 +93,19 @@ _LINK_KEYS = {"delay", "p_drop", "sigma_xy", "sigma_theta", "seed"}
 _PI = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)?\s*\*?\s*pi\s*$")
 
 
-def _num(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise NetworkError(f"{where} = {value!r} is not a number")
-    value = float(value)
-    if not math.isfinite(value):
-        raise NetworkError(f"{where} = {value!r} must be finite")
-    return value
-
-
 def _angle(value, where: str) -> float:
-    """A number [rad], or ``"<number> pi"`` (``"0.75 pi"`` is ``0.75 * math.pi``)."""
+    """A number [rad], or ``"<number> pi"`` (``"0.75 pi"`` is ``0.75 * math.pi``); both
+    finite (``"1e400 pi"`` and ``"1e308 pi"`` are not)."""
     if isinstance(value, str):
         m = _PI.match(value)
         if not m:
             raise NetworkError(f"{where} = {value!r}: write an angle as a number in rad or "
                                "as \"<number> pi\", for example \"0.75 pi\"")
-        return (float(m.group(1)) if m.group(1) else 1.0) * math.pi
-    return _num(value, where)
+        try:
+            return number((float(m.group(1)) if m.group(1) else 1.0) * math.pi, where)
+        except NetworkError:
+            raise NetworkError(f"{where} = {value!r} is not a finite angle") from None
+    return number(value, where)
 
 
 def _table(data: dict, key: str, where: str) -> dict:
@@ -127,7 +116,7 @@ def _table(data: dict, key: str, where: str) -> dict:
 
 
 def _numbers(table: dict, where: str) -> Dict[str, float]:
-    return {str(k): _num(v, f"{where}.{k}") for k, v in table.items()}
+    return {str(k): number(v, f"{where}.{k}") for k, v in table.items()}
 
 
 def _controller(name, where: str) -> str:
@@ -192,7 +181,7 @@ class _Parsed:
         steps = table.get("steps", [])
         if not isinstance(steps, list) or not all(isinstance(s, list) and len(s) == 2 for s in steps):
             raise NetworkError(f"{where}.steps must be a list of [t, height] pairs")
-        return [(_num(t, f"{where}.steps t"), _num(a, f"{where}.steps height")) for t, a in steps]
+        return [(number(t, f"{where}.steps t"), number(a, f"{where}.steps height")) for t, a in steps]
 
     def _obstacles(self, items) -> List[Tuple[float, float, float]]:
         where = f"{self.where}: obstacles"
@@ -202,7 +191,7 @@ class _Parsed:
         for n, o in enumerate(items, 1):
             if not isinstance(o, dict) or set(o) != {"x", "y", "radius"}:
                 raise NetworkError(f"{where}: obstacle {n} needs exactly x, y and radius")
-            c = tuple(_num(o[k], f"{where}[{n}].{k}") for k in ("x", "y", "radius"))
+            c = tuple(number(o[k], f"{where}[{n}].{k}") for k in ("x", "y", "radius"))
             if c[2] <= 0:
                 raise NetworkError(f"{where}[{n}].radius = {c[2]!r} must be > 0")
             out.append(c)
@@ -221,7 +210,7 @@ class _Parsed:
         pose = r.get("pose")
         if not isinstance(pose, list) or len(pose) != 3:
             raise NetworkError(f"{where}: pose = [x, y, theta] is required")
-        pose = (_num(pose[0], f"{where}.pose x"), _num(pose[1], f"{where}.pose y"),
+        pose = (number(pose[0], f"{where}.pose x"), number(pose[1], f"{where}.pose y"),
                 _angle(pose[2], f"{where}.pose theta"))
         leader = r.get("leader")
         if leader is not None and not isinstance(leader, str):
@@ -232,9 +221,9 @@ class _Parsed:
         if leader is not None and ("L_d" not in r or "Psi_d" not in r):
             raise NetworkError(f"{where}: a follower needs L_d [m] and Psi_d [rad]")
         robot = Robot(name, pose, leader,
-                      _num(r["L_d"], f"{where}.L_d") if leader else 0.0,
+                      number(r["L_d"], f"{where}.L_d") if leader else 0.0,
                       _angle(r["Psi_d"], f"{where}.Psi_d") if leader else 0.0,
-                      None, _num(r.get("d", 0.25), f"{where}.d"),
+                      None, number(r.get("d", 0.25), f"{where}.d"),
                       _numbers(_table(r, "gains", where), f"{where}.gains"))
         if "controller" in r and not (override and leader is not None):
             robot.controller = _controller(r["controller"], f"{where}.controller")
@@ -249,7 +238,7 @@ class _Parsed:
         if leader is not None and self.defaults["link"]:
             base = dict(self.defaults["link"])
             if "seed" not in link:
-                link["seed"] = _num(base.pop("seed", 0), f"{where}.link.seed") + n
+                link["seed"] = number(base.pop("seed", 0), f"{where}.link.seed") + n
             link = {**base, **link}
         elif leader is None and link:
             raise NetworkError(f"{where}: a link needs a leader; robot {name!r} follows the "
@@ -317,10 +306,8 @@ def _reroute(net: Network, dst: str, new_dst: str) -> None:
 
 
 def _insert_link(net: Network, r: Robot, leader_pose, params: Dict[str, float], where: str) -> None:
-    delay = params.get("delay", 0.0)
-    if delay < 0 or delay != int(delay):
-        raise NetworkError(f"{where}: robot {r.name!r}: link.delay = {delay!r} steps must "
-                           "be a whole number >= 0")
+    delay = number(params.get("delay", 0.0), f"{where}: robot {r.name!r}: link.delay",
+                   minimum=0.0, whole=True)             # [steps]
     block = "Link" if delay >= 1 else "InstantLink"
     p = dict(params)
     if block == "InstantLink":
@@ -368,16 +355,7 @@ def _make_dynamic(net: Network, r: Robot, plant: Dict[str, float], tracker: Dict
 
 
 def _read(path: Path) -> dict:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise NetworkError(f"{path}: cannot read the formation file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise NetworkError(f"{path}: not a UTF-8 text file") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise NetworkError(f"{path}: malformed TOML: {exc}") from None
+    return read_toml(path, "formation file")
 
 
 def is_formation_file(path: Path) -> bool:

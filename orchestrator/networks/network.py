@@ -44,7 +44,7 @@ from ..errors import NetworkError
 
 __all__ = ["BlockSpec", "Connection", "Experiment", "Network", "Annotation",
            "register_annotation", "annotation_kind", "annotation_names", "load_toml",
-           "save_toml", "split_ref"]
+           "read_toml", "save_toml", "split_ref", "number"]
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
@@ -60,23 +60,41 @@ def split_ref(ref: str, where: str) -> Tuple[str, str]:
     return inst, var
 
 
-def _value(value, where: str):
-    """A parameter value as written: a number, true/false or text. Its type is checked
-    against the variable's (``orchestrator.fmi.model.coerce_value``) when the FMU is
-    known."""
-    if isinstance(value, (bool, int, float, str)):
-        return value
-    raise NetworkError(f"{where} = {value!r}: give a number, true/false or \"text\"")
-
-
-def _number(value, where: str) -> float:
-    """A TOML number as a float; refuse booleans, text and integers beyond a double."""
+def number(value, where: str, *, minimum: Optional[float] = None, positive: bool = False,
+           whole: bool = False) -> float:
+    """A number read from a file or the command line, as a float: the one check every
+    such number goes through (networks, formation files, ``--set``, ``--limit``, poses,
+    angles). Refused in one ``NetworkError`` naming ``where`` and the value: a boolean,
+    text or a table (not a number), an integer beyond a double (a 400-digit one), an
+    infinite value or NaN (TOML's ``inf``, ``nan``, ``1e400``); with ``minimum``, one
+    below it; with ``positive``, one <= 0; with ``whole``, one with a fraction."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise NetworkError(f"{where} = {value!r} is not a number")
     try:
-        return float(value)
+        x = float(value)
     except OverflowError:
         raise NetworkError(f"{where} = {value} is too large for a double") from None
+    if not math.isfinite(x):
+        raise NetworkError(f"{where} = {value!r} must be a finite number")
+    if positive and not x > 0:
+        raise NetworkError(f"{where} = {value!r} must be > 0")
+    if minimum is not None and x < minimum:
+        raise NetworkError(f"{where} = {value!r} must be >= {minimum!r}")
+    if whole and not x.is_integer():
+        raise NetworkError(f"{where} = {value!r} must be a whole number")
+    return x
+
+
+def _value(value, where: str):
+    """A parameter value as written: a number, true/false or text. Its type is checked
+    against the variable's (``orchestrator.fmi.model.coerce_value``) when the FMU is
+    known; a float must be finite (``number``: TOML reads ``inf``, ``nan`` and
+    ``1e400``)."""
+    if isinstance(value, float):
+        number(value, where)
+    if isinstance(value, (bool, int, float, str)):
+        return value
+    raise NetworkError(f"{where} = {value!r}: give a number, true/false or \"text\"")
 
 
 @dataclass
@@ -282,7 +300,7 @@ class Network:
         if not isinstance(exp, dict) or set(exp) - {"start", "stop", "step"}:
             raise NetworkError(f"{where}: [experiment] takes start, stop and step only")
         for key, value in exp.items():
-            setattr(net.experiment, key, _number(value, f"{where}: experiment.{key}"))
+            setattr(net.experiment, key, number(value, f"{where}: experiment.{key}"))
         blocks = data.get("blocks", {})
         if not isinstance(blocks, dict) or not blocks:
             raise NetworkError(f"{where}: [blocks] must hold at least one block")
@@ -310,19 +328,31 @@ class Network:
         return net
 
 
-def load_toml(path: Path) -> Network:
+def read_toml(path: Path, what: str = "network file") -> dict:
+    """The table of the TOML file at ``path`` (a network, a formation, a study), or
+    one ``NetworkError`` naming the file: unreadable, not UTF-8, malformed, or nested
+    deeper than the parser can follow (Python's TOML parser recurses once per level of
+    arrays and inline tables, and fails near 340 levels; no file of this project needs
+    more than four)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise NetworkError(f"{path}: cannot read the network file ({exc.strerror})") from None
+        raise NetworkError(f"{path}: cannot read the {what} ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise NetworkError(f"{path}: not a UTF-8 text file") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise NetworkError(f"{path}: malformed TOML: {exc}") from None
-    net = Network.from_dict(data, where=str(path))
+    except RecursionError:
+        raise NetworkError(f"{path}: arrays or tables nested too deep to read (hundreds "
+                           f"of levels); a {what} needs only a few") from None
+
+
+def load_toml(path: Path) -> Network:
+    path = Path(path)
+    net = Network.from_dict(read_toml(path), where=str(path))
     net.source = path
     net.base = path.resolve().parent
     return net

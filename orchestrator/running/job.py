@@ -30,7 +30,7 @@ from ..fmi.units import fmu_logger
 from ..networks.network import annotation_kind
 from .master import RunOptions, simulate
 from .observers import Observer, RunInfo
-from .recorder import DiskRecorder
+from .recorder import DiskRecorder, check_interval
 from .results import MissingColumn, RunResult, summary
 from .signals import stop_signals
 from .store import MAX_ROWS, OutputFolder, check_capacity, remove_stale_temp_dirs
@@ -61,6 +61,7 @@ class DiskObserver(Observer):
 
     def start(self, info: RunInfo) -> None:
         o = self.output
+        check_interval(o.interval)          # before it divides
         kept = -(-(info.n_steps + 1) // o.interval)
         check_capacity(self.folder.path, info.n_steps + 1, len(info.columns), o.max_rows)
         if kept > o.max_rows:       # pragma: no cover - implied by the check above

@@ -29,7 +29,7 @@ from ..files.csv import CsvStream
 from ..files.folder import RESULT_FILES
 from .store import ColumnSpill, OutputFolder
 
-__all__ = ["DiskRecorder", "FORMATS", "select_columns", "RESULT_FILES"]
+__all__ = ["DiskRecorder", "FORMATS", "select_columns", "RESULT_FILES", "check_interval"]
 
 FORMATS = tuple(RESULT_FILES)
 
@@ -50,6 +50,13 @@ def select_columns(columns: Sequence[str], patterns: Optional[Iterable[str]]) ->
     return [c for c in columns if c in chosen]
 
 
+def check_interval(interval) -> None:
+    """``--output-interval``: a whole number >= 1, or one ``NetworkError``."""
+    if not isinstance(interval, int) or isinstance(interval, bool) or interval < 1:
+        raise NetworkError(f"--output-interval {interval!r}: use a whole number >= 1 "
+                           "(record every n-th row)")
+
+
 class DiskRecorder:
     """See the module's docstring. ``rows(chunk)`` for each chunk, then ``close()``."""
 
@@ -58,9 +65,7 @@ class DiskRecorder:
                  fmt: str = "csv", metric_columns: Iterable[str] = ()) -> None:
         if fmt not in FORMATS:
             raise NetworkError(f"--format {fmt!r}: use one of {', '.join(FORMATS)}")
-        if not isinstance(interval, int) or isinstance(interval, bool) or interval < 1:
-            raise NetworkError(f"--output-interval {interval!r}: use a whole number >= 1 "
-                               "(record every n-th row)")
+        check_interval(interval)
         self.out, self.fmt, self.interval = out, fmt, interval
         self.columns = list(columns)
         self.chosen = select_columns(self.columns, variables)
