@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.errors import NetworkError
-from orchestrator.formation.builder import Robot, check_tree
+from orchestrator.formation.builder import Robot
 from conftest import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,6 +39,7 @@ def cli(*argv, timeout=60, cwd=None):
 
 # -- case 3: leader trees in linear time --------------------------------------------------
 def test_a_chain_of_100000_robots_is_checked_in_linear_time():
+    from orchestrator.formation.builder import check_tree
     # the walk per robot to the root was quadratic to cubic in the chain's length:
     # 15.7 s at 1,100 robots, hours at 100,000
     robots = chain(100_000)
@@ -48,6 +49,7 @@ def test_a_chain_of_100000_robots_is_checked_in_linear_time():
 
 
 def test_a_cycle_at_the_end_of_a_long_chain_is_one_line_naming_it_fast():
+    from orchestrator.formation.builder import check_tree
     robots = chain(100_000)
     robots[0] = Robot("r0", (0.0, 0.0, 0.0), "r99999", 1.0, 1.0)
     robots.append(Robot("root", (0.0, 0.0, 0.0)))
@@ -64,3 +66,123 @@ def test_a_2500_robot_chain_expands_in_seconds_not_minutes(tmp_path):
     out = cli("expand", src, "--out", tmp_path / "net.toml", timeout=60)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "net.toml").stat().st_size > 0
+
+
+# -- cases 4 and 8: every number checked, nesting bounded ---------------------------------
+KINEMATIC = (ROOT / "orchestrator" / "formation" / "formations" / "kinematic.toml").read_text()
+BIG = "9" * 400
+
+
+def one_line_exit_2(capsys, *argv):
+    """The error line of ``formation-cosim *argv``, which must exit 2 with one line."""
+    code, out, err = run_cli(capsys, *argv)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, (code, err[-2000:])
+    assert lines[0].startswith("formation-cosim: error: ")
+    return lines[0]
+
+
+@pytest.mark.parametrize("old,new,words", [
+    ('Psi_d = "0.75 pi"', 'Psi_d = "1e400 pi"', "Psi_d = '1e400 pi' is not a finite angle"),
+    ("pose = [0.0, -0.2, 0.3]", 'pose = [0.0, -0.2, "1e308 pi"]',
+     "pose theta = '1e308 pi' is not a finite angle"),
+    ("pose = [0.0, -0.2, 0.3]", f"pose = [{BIG}, -0.2, 0.3]", "is too large for a double"),
+    ("pose = [0.0, -0.2, 0.3]", "pose = [nan, -0.2, 0.3]", "pose x = nan must be a finite"),
+    ("stop = 160.0", f"stop = {BIG}", "experiment.stop = 999"),
+    ("stop = 160.0", "stop = 1e400", "experiment.stop = inf must be a finite number"),
+])
+@pytest.mark.parametrize("command", ["validate", "info", "expand"])
+def test_a_number_that_is_not_finite_is_one_line_naming_file_key_and_value(
+        capsys, tmp_path, old, new, words, command):
+    assert old in KINEMATIC
+    path = tmp_path / "f.toml"
+    path.write_text(KINEMATIC.replace(old, new, 1))
+    extra = ["--out", tmp_path / "net.toml"] if command == "expand" else []
+    line = one_line_exit_2(capsys, command, path, *extra)
+    assert str(path) in line and words in line
+    assert not (tmp_path / "net.toml").exists()
+
+
+def test_a_huge_link_delay_is_one_line(capsys, tmp_path):
+    path = tmp_path / "f.toml"
+    path.write_text(KINEMATIC.replace('Psi_d = "0.75 pi"',
+                                      f'Psi_d = "0.75 pi"\nlink = {{ delay = {BIG} }}', 1))
+    line = one_line_exit_2(capsys, "validate", path)
+    assert "link.delay" in line and "too large for a double" in line
+
+
+def test_a_network_parameter_of_inf_is_one_line(capsys, tmp_path):
+    path = tmp_path / "n.toml"
+    path.write_text('[experiment]\nstop = 1.0\nstep = 0.1\n[blocks.g]\nfmu = "Gain"\n'
+                    'parameters = { k = inf }\n')
+    assert "g.k = inf must be a finite number" in one_line_exit_2(capsys, "validate", path)
+
+
+@pytest.mark.parametrize("option,words", [
+    (["--set", "j_ctrl.k1=1e400"], "--set j_ctrl.k1 = inf must be a finite number"),
+    (["--set", "j_ctrl.k1=nan"], "--set j_ctrl.k1 = nan must be a finite number"),
+    (["--limit", f"j_ctrl.e_L={BIG}"], "--limit j_ctrl.e_L = inf must be a finite number"),
+    (["--stop", "1e400"], "stop = inf must be a finite number"),
+    (["--output-interval", "0"], "--output-interval 0: use a whole number >= 1"),
+])
+def test_a_bad_number_on_the_command_line_is_one_line_before_the_run(
+        capsys, tmp_path, option, words):
+    line = one_line_exit_2(capsys, "run", "kinematic", "--backend", "inprocess", "--quiet",
+                           "--stop", "0.1", *option, "--out", tmp_path / "o")
+    assert words in line
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("nest", ["[" * 100_000 + "]" * 100_000,
+                                  "{b = " * 100_000 + "1" + "}" * 100_000])
+@pytest.mark.parametrize("command", ["validate", "info", "expand", "run"])
+def test_a_value_nested_100000_deep_is_one_line_not_a_recursion_error(
+        capsys, tmp_path, nest, command):
+    path = tmp_path / "deep.toml"
+    path.write_text(f"a = {nest}\n")
+    extra = {"expand": ["--out", tmp_path / "net.toml"],
+             "run": ["--out", tmp_path / "o", "--quiet"]}.get(command, [])
+    t = time.perf_counter()
+    line = one_line_exit_2(capsys, command, path, *extra)
+    assert "nested too deep" in line and str(path) in line
+    assert time.perf_counter() - t < 20
+
+
+# -- case 4: archives zipfile cannot unpack -----------------------------------------------
+def _zip_with(path, member, data, *, encrypted=False, method=None):
+    """A zip of one stored ``member`` whose headers (local and directory) say it is
+    encrypted or compressed with ``method``, as another tool would have written it."""
+    import struct
+    import zipfile
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr(member, data)
+    raw = bytearray(path.read_bytes())
+    cd = raw.find(b"PK\x01\x02")
+    if encrypted:
+        raw[6] |= 0x1
+        raw[cd + 8] |= 0x1
+    if method is not None:
+        raw[8:10] = struct.pack("<H", method)
+        raw[cd + 10:cd + 12] = struct.pack("<H", method)
+    path.write_bytes(bytes(raw))
+    return path
+
+
+@pytest.mark.parametrize("kind", ["encrypted", "method 98"])
+def test_an_ssp_whose_member_zipfile_cannot_unpack_is_one_line(capsys, tmp_path, kind):
+    ssp = _zip_with(tmp_path / "net.ssp", "SystemStructure.ssd", b"<x/>",
+                    encrypted=kind == "encrypted", method=98 if kind != "encrypted" else None)
+    line = one_line_exit_2(capsys, "validate", ssp)
+    assert "SystemStructure.ssd" in line
+    assert ("is encrypted" if kind == "encrypted" else "compressed with method 98") in line
+
+
+@pytest.mark.parametrize("kind", ["encrypted", "method 98"])
+def test_an_fmu_whose_member_zipfile_cannot_unpack_is_one_line(capsys, tmp_path, kind):
+    fmu = _zip_with(tmp_path / "G.fmu", "modelDescription.xml", b"<x/>",
+                    encrypted=kind == "encrypted", method=98 if kind != "encrypted" else None)
+    net = tmp_path / "n.toml"
+    net.write_text(f'[experiment]\nstop = 1.0\nstep = 0.1\n[blocks.g]\nfmu = "{fmu}"\n')
+    line = one_line_exit_2(capsys, "validate", net)
+    assert "modelDescription.xml" in line
+    assert ("is encrypted" if kind == "encrypted" else "compressed with method 98") in line

@@ -22,7 +22,7 @@ from typing import Dict, Optional, Tuple
 from ..errors import NetworkError
 
 __all__ = ["MAX_MEMBER_BYTES", "MAX_TOTAL_BYTES", "MAX_XML_BYTES", "MAX_PARSED_BYTES",
-           "SSP_MEMBER_SEP", "outside_archive", "check_members", "safe_extract",
+           "SSP_MEMBER_SEP", "outside_archive", "check_members", "check_readable", "safe_extract",
            "open_archive", "read_member", "read_zip_member", "parse_xml", "split_member",
            "ArchiveReader"]
 
@@ -47,6 +47,24 @@ def outside_archive(name: str) -> bool:
             or ":" in p.parts[0])
 
 
+#: the compression methods Python's zipfile unpacks (stored, deflate, bzip2, LZMA)
+_METHODS = {zipfile.ZIP_STORED: "stored", zipfile.ZIP_DEFLATED: "deflate",
+            zipfile.ZIP_BZIP2: "bzip2", zipfile.ZIP_LZMA: "LZMA"}
+
+
+def check_readable(info: zipfile.ZipInfo, source) -> None:
+    """Refuse a member that zipfile could not unpack, judged from its directory entry
+    before it is read: an encrypted one (zipfile's RuntimeError) or one compressed
+    with another method (PPMd is 98: its NotImplementedError)."""
+    if info.flag_bits & 0x1:
+        raise NetworkError(f"{source}: member {info.filename!r} is encrypted; FMUs and "
+                           "SSP archives are plain zips, so write it without a password")
+    if info.compress_type not in _METHODS:
+        raise NetworkError(f"{source}: member {info.filename!r} is compressed with method "
+                           f"{info.compress_type}, which cannot be unpacked here; use "
+                           f"{', '.join(_METHODS.values())}")
+
+
 def check_members(z: zipfile.ZipFile, source, root: Optional[Path] = None) -> None:
     """Refuse an archive with a member outside ``root`` (absolute or ``..``), a
     symbolic link, a member over ``MAX_MEMBER_BYTES`` or more than ``MAX_TOTAL_BYTES``
@@ -60,6 +78,7 @@ def check_members(z: zipfile.ZipFile, source, root: Optional[Path] = None) -> No
                                "extraction folder; refusing the archive")
         if (info.external_attr >> 16) & 0o170000 == 0o120000:
             raise NetworkError(f"{source}: member {name!r} is a symbolic link; refusing")
+        check_readable(info, source)
         if info.file_size > MAX_MEMBER_BYTES:
             raise NetworkError(f"{source}: member {name!r} unpacks to {info.file_size} "
                                f"bytes, over the {MAX_MEMBER_BYTES} byte limit; refusing")
@@ -119,6 +138,7 @@ def read_zip_member(z: zipfile.ZipFile, archive, member: str, limit: int,
         info = z.getinfo(member)
     except KeyError:
         raise NetworkError(f"{where}: {archive} has no member {member!r}") from None
+    check_readable(info, f"{where}: {archive}")
     if info.file_size > limit:
         raise NetworkError(f"{where}: {archive}!{member} unpacks to {info.file_size} "
                            f"bytes, over the {limit} byte limit; refusing it")
