@@ -15,7 +15,7 @@ from typing import List, Optional
 
 # Each sub-command imports what it needs inside its function, so that the start-up of
 # every command (and --help) loads neither numpy nor the blocks nor the FMI layer.
-from .errors import NetworkError, OrchestratorError, SimulationError
+from .errors import NetworkError, OrchestratorError, RunInterrupted, SimulationError
 from .formation.load import load_network
 
 __all__ = ["main", "load_network", "parse_set", "parse_value", "parse_swap", "parse_limit"]
@@ -565,7 +565,7 @@ def main(argv: Optional[List[str]] = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     try:
         return args.func(args)
-    except OrchestratorError as exc:
+    except (OrchestratorError, RunInterrupted) as exc:
         print(f"formation-cosim: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:

@@ -40,7 +40,17 @@ class SimulationError(OrchestratorError, RuntimeError):
         self.result = result
 
 
-class RunInterrupted(SimulationError):
-    """The user pressed Ctrl-C; ``result`` holds the rows up to that step."""
+class RunInterrupted(KeyboardInterrupt):
+    """A run (or a study, a paper) stopped by Ctrl-C or a signal (SIGINT, SIGTERM,
+    SIGHUP); ``result`` holds the rows up to that step, ``exit_code`` the shell's code
+    for that signal (130 for SIGINT, 143 for SIGTERM).
+
+    It is a ``KeyboardInterrupt``, not an ``Exception``: a host's ``except Exception``
+    around ``simulate()`` does not swallow a stop the user asked for, as it does not
+    swallow Ctrl-C. Catch it by name (``except RunInterrupted``) to keep the rows."""
 
     exit_code = 130
+
+    def __init__(self, message: str, result=None) -> None:
+        super().__init__(message)
+        self.result = result

@@ -186,3 +186,55 @@ def test_an_fmu_whose_member_zipfile_cannot_unpack_is_one_line(capsys, tmp_path,
     line = one_line_exit_2(capsys, "validate", net)
     assert "modelDescription.xml" in line
     assert ("is encrypted" if kind == "encrypted" else "compressed with method 98") in line
+
+
+# -- case 12: a stop is not an ordinary error ---------------------------------------------
+HOST = r"""
+import os, signal
+from orchestrator.errors import RunInterrupted
+from orchestrator.formation.builder import preset
+from orchestrator.running.master import simulate
+net = preset("kinematic")
+def progress(k, n):
+    if k >= 1000:
+        os.kill(os.getpid(), signal.SIGTERM)
+try:
+    try:
+        simulate(net, backend="inprocess", progress=progress)
+    except Exception as exc:            # what a host writes around a call
+        print("swallowed", type(exc).__name__)
+except RunInterrupted as exc:
+    print("stopped", exc.exit_code, len(exc.result.rows) > 0)
+"""
+
+
+def test_a_sigterm_inside_simulate_is_not_swallowed_by_except_exception(tmp_path):
+    out = subprocess.run([sys.executable, "-c", HOST], capture_output=True, text=True,
+                         timeout=120, cwd=tmp_path, env={**__import__("os").environ,
+                                                         "PYTHONPATH": str(ROOT)})
+    assert out.stdout.split() == ["stopped", "143", "True"], out.stdout + out.stderr[-2000:]
+
+
+def test_run_interrupted_is_a_keyboard_interrupt_and_no_exception():
+    from orchestrator.errors import OrchestratorError, RunInterrupted
+    assert issubclass(RunInterrupted, KeyboardInterrupt)
+    assert not issubclass(RunInterrupted, Exception)
+    assert not issubclass(RunInterrupted, OrchestratorError)
+
+
+def test_a_sigterm_in_a_cli_run_still_keeps_its_rows_and_exits_143(tmp_path):
+    import os
+    import signal
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "kinematic",
+                             "--backend", "inprocess", "--quiet", "--out", tmp_path / "o"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "PYTHONPATH": str(ROOT)})
+    deadline = time.time() + 60
+    while not list((tmp_path / "o").glob("*")) and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "Traceback" not in err and "SIGTERM" in err
+    assert (tmp_path / "o" / "summary.json").exists()

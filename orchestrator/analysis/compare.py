@@ -25,7 +25,7 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ..errors import NetworkError, SimulationError
+from ..errors import NetworkError, RunInterrupted, SimulationError
 from ..formation.metrics import T_SETTLE, chattering, rms
 from ..formation.roles import formation_of, role_of
 from .plots import controller_colors
@@ -93,7 +93,7 @@ def _one_run(task) -> dict:
     try:
         result = simulate(net, backend="fmu")
         status, reason = result.status, result.reason
-    except SimulationError as exc:
+    except (SimulationError, RunInterrupted) as exc:
         result, status, reason = exc.result, "failed", str(exc)
     run = {"controller": label, "block": ref, "scenario": scenario, "status": status,
            "reason": reason, "wall_s": round(time.perf_counter() - started, 3)}

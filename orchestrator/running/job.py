@@ -23,9 +23,9 @@ import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple, Union
 
-from ..errors import OrchestratorError, SimulationError
+from ..errors import OrchestratorError, RunInterrupted, SimulationError
 from ..fmi.units import fmu_logger
 from ..networks.network import annotation_kind
 from .master import RunOptions, simulate
@@ -76,9 +76,10 @@ class DiskObserver(Observer):
 def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOptions] = None,
              output: Optional[OutputOptions] = None,
              t_settle: Optional[float] = None, files: Optional[Dict[str, str]] = None,
-             ) -> Tuple[RunResult, dict, Optional[SimulationError]]:
+             ) -> Tuple[RunResult, dict, Optional[Union[SimulationError, RunInterrupted]]]:
     """Run ``net`` into the folder ``out``; ``(result, summary, error)`` where
-    ``error`` is the ``SimulationError`` of a run that failed or was stopped (its rows
+    ``error`` is the ``SimulationError`` of a run that failed, or the ``RunInterrupted``
+    of one that was stopped (its rows
     and summary are written all the same, and ``files``, name -> text, beside them).
     ``t_settle`` goes to the summary (``results.summary``). ``options`` is not
     changed. Bad input raises before anything runs."""
@@ -92,11 +93,11 @@ def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOption
         disk = DiskObserver(folder, output, cols)
         ours = dataclasses.replace(options, observers=[*options.observers, disk],
                                    keep_rows=False)
-        error: Optional[SimulationError] = None
+        error: Optional[Union[SimulationError, RunInterrupted]] = None
         try:
             result = simulate(net, ours)
         except BaseException as exc:
-            if not isinstance(exc, SimulationError) or exc.result is None or (
+            if not isinstance(exc, (SimulationError, RunInterrupted)) or exc.result is None or (
                     disk.recorder is None):
                 if disk.recorder is not None:
                     disk.recorder.close(commit=False)

@@ -132,7 +132,7 @@ def _execute(task: dict, fmu_dir: Optional[Path]) -> dict:
         try:
             result = simulate(net, backend=task["backend"], fmu_dir=fmu_dir,
                               on_limit=task["on_limit"])
-        except SimulationError as exc:
+        except (SimulationError, RunInterrupted) as exc:
             result = exc.result
             row["status"], row["reason"] = "failed", str(exc)
         if result is not None:
