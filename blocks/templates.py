@@ -2,6 +2,9 @@
 writes them: short, commented, and each builds, validates and runs as written."""
 from __future__ import annotations
 
+import ast
+import builtins
+import keyword
 import re
 from pathlib import Path
 from typing import Optional
@@ -150,12 +153,32 @@ def default_file(name: str) -> Path:
     return Path(re.sub(r"(?<!^)(?=[A-Z])", "_", name).lower() + ".py")
 
 
+def _taken(kind: str) -> set:
+    """The names a class of ``kind`` may not take: Python's keywords and built-ins, and
+    the names its template imports (``class Block(Block)`` or ``class feedforward``
+    would hide what the template calls)."""
+    tree = ast.parse(KINDS[kind].format(name="Name_"))
+    imported = {a.asname or a.name for node in ast.walk(tree)
+                if isinstance(node, (ast.Import, ast.ImportFrom)) for a in node.names}
+    return set(keyword.kwlist) | set(dir(builtins)) | imported
+
+
 def render(kind: str, name: str, file: str) -> str:
+    """The template of a ``kind`` block named ``name``, to be written to ``file``;
+    ``BlockError`` in one line for an unknown kind or a name that is no class name of
+    its own (not an identifier, a keyword such as ``class`` or ``None``, a built-in
+    such as ``float``, or a name the template imports)."""
     if kind not in KINDS:
         raise BlockError(f"new {kind!r}: the kinds are {', '.join(KINDS)}")
     if not name.isidentifier() or name.startswith("_"):
         raise BlockError(f"new {kind} {name!r}: the name must be a Python class name "
                          "(letters, digits, underscores, not starting with one), e.g. PFollower")
+    if name in _taken(kind):
+        what = ("a Python keyword" if keyword.iskeyword(name) else
+                "a Python built-in" if name in dir(builtins) else
+                "a name the template imports")
+        raise BlockError(f"new {kind} {name!r}: the name is {what}; choose a class name of "
+                         "its own, e.g. PFollower")
     usage = _USAGE[kind].format(file=file, name=name)
     return (_HEADER.format(name=name, kind=kind, file=file, usage=usage)
             + KINDS[kind].format(name=name))
@@ -164,7 +187,8 @@ def render(kind: str, name: str, file: str) -> str:
 def write_template(kind: str, name: str, out: Optional[Path] = None,
                    force: bool = False) -> Path:
     """Write the template of a ``kind`` block named ``name`` to ``out`` (default
-    ``default_file(name)``); refuse to overwrite a file unless ``force``."""
+    ``default_file(name)``) in a folder that exists; refuse to overwrite a file unless
+    ``force``."""
     out = Path(out) if out is not None else default_file(name)
     if out.suffix != ".py" or not out.stem.isidentifier():
         raise BlockError(f"new {kind} {name} --out {out}: the file must be a .py file with "
@@ -173,6 +197,8 @@ def write_template(kind: str, name: str, out: Optional[Path] = None,
         raise BlockError(f"new {kind} {name}: {out} exists; pass --force to overwrite it or "
                          "choose another --out")
     text = render(kind, name, out.as_posix())
-    out.parent.mkdir(parents=True, exist_ok=True)
+    if not out.parent.is_dir():
+        raise BlockError(f"new {kind} {name} --out {out}: the folder {out.parent} does not "
+                         "exist; create it first (new writes the one file and no folder)")
     out.write_text(text, encoding="utf-8")
     return out

@@ -238,3 +238,23 @@ def test_a_sigterm_in_a_cli_run_still_keeps_its_rows_and_exits_143(tmp_path):
     assert proc.returncode == 143, err
     assert "Traceback" not in err and "SIGTERM" in err
     assert (tmp_path / "o" / "summary.json").exists()
+
+
+# -- case 10: new writes a class of its own, into a folder that exists ---------------------
+@pytest.mark.parametrize("name,what", [("class", "a Python keyword"),
+                                       ("None", "a Python keyword"),
+                                       ("float", "a Python built-in"),
+                                       ("Block", "a name the template imports"),
+                                       ("my-ctrl", "must be a Python class name")])
+def test_new_refuses_a_name_that_is_no_class_name_of_its_own(capsys, tmp_path, name, what):
+    out = tmp_path / "c.py"
+    line = one_line_exit_2(capsys, "new", "controller", name, "--out", out)
+    assert what in line and repr(name) in line
+    assert not out.exists()
+
+
+def test_new_never_creates_the_folders_above_its_file(capsys, tmp_path):
+    out = tmp_path / "nonexistent" / "d" / "x.py"
+    line = one_line_exit_2(capsys, "new", "controller", "Mine", "--out", out)
+    assert f"the folder {out.parent} does not exist" in line
+    assert not (tmp_path / "nonexistent").exists()

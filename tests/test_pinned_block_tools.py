@@ -385,6 +385,7 @@ def test_write_template_where_and_when(tmp_path, monkeypatch):
     (tmp_path / "my_gain.py").write_text("old", encoding="utf-8")
     write_template("block", "MyGain", force=True)
     assert (tmp_path / "my_gain.py").read_text(encoding="utf-8") != "old"
+    (tmp_path / "a" / "b").mkdir(parents=True)       # new makes no folder (issue 23)
     deep = write_template("plant", "Bot", tmp_path / "a" / "b" / "bot.py")
     assert deep.read_text(encoding="utf-8") == render("plant", "Bot", deep.as_posix())
     for bad in ("bot.txt", "my-bot.py"):
