@@ -161,6 +161,41 @@ def _user_dir(ref: str, fmi: str = "2") -> Path:
     return default_out(fmi) / "user" / key
 
 
+def _source_text(ref: str) -> str:
+    """Where the block ``ref`` comes from, for a message: the built-in's name, the
+    user block's file (resolved) or module, and its class."""
+    if registry.is_builtin(ref):
+        return f"the built-in block {ref}"
+    src = registry.source_of(ref)
+    if ref.rpartition(":")[0].lower().endswith(".py"):
+        return f"{src.files[0][0]}:{src.cls}"
+    return f"{src.module}:{src.cls}"
+
+
+def _claim_name(out_dir: Path, name: str, ref: str, fmi: str) -> str:
+    """Refuse, naming both sources, to build the block ``ref`` into ``out_dir/NAME.fmu``
+    when that name belongs to another source: a built-in block (a user class named
+    ``Sbsmc`` would replace it in every folder the built-ins are built into, and a run
+    would build the built-in back over it), or another user block already built there
+    (three files defining ``PFollower`` would overwrite one FMU in turn). The source
+    of each FMU is kept beside it (``NAME.fmu.source``); returns this one's."""
+    mine = _source_text(ref)
+    target = out_dir / f"{name}.fmu"
+    if (not registry.is_builtin(ref) and registry.is_builtin(name)
+            and out_dir.resolve() != _user_dir(ref, fmi).resolve()):
+        raise BlockError(f"{ref}: its FMU {target} would take the name of {_source_text(name)} "
+                         f"({registry.entry(name).target}); rename the class, or build it "
+                         "without --out into a folder of its own")
+    record = out_dir / f"{name}.fmu.source"
+    if target.is_file() and record.is_file():
+        theirs = record.read_text(encoding="utf-8").strip()
+        if theirs != mine:
+            raise BlockError(f"{ref}: {target} is the FMU of {theirs}, not of {mine}; two "
+                             "blocks of one name cannot share a folder: rename the class, "
+                             f"choose another --out or remove {target} first")
+    return mine
+
+
 def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
                 fmi="2") -> Path:
     """The FMU of the block ``ref``, built into ``out_dir`` unless it is up to date.
@@ -190,6 +225,7 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
     target = out_dir / f"{name}.fmu"
     stamp = out_dir / f"{name}.fmu.sha256"
     with build_lock(out_dir, name):
+        source = _claim_name(out_dir, name, ref, fmi)
         if (not force and target.is_file() and stamp.is_file()
                 and stamp.read_text().strip() == digest):
             log.info("%s is up to date", target)
@@ -199,6 +235,7 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
             slave.write_text(text, encoding="utf-8")
             build_script(slave, target, sources, user_files, fmi=fmi)
         write_text(stamp, digest + "\n")
+        write_text(out_dir / f"{name}.fmu.source", source + "\n")
     log.info("built %s", target)
     return target
 

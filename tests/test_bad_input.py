@@ -258,3 +258,35 @@ def test_new_never_creates_the_folders_above_its_file(capsys, tmp_path):
     line = one_line_exit_2(capsys, "new", "controller", "Mine", "--out", out)
     assert f"the folder {out.parent} does not exist" in line
     assert not (tmp_path / "nonexistent").exists()
+
+
+# -- case 11: build gives each FMU name in a folder one source -----------------------------
+def _user_block(path, cls):
+    path.write_text(f"from controllers import Sbsmc as _S\n\n\nclass {cls}(_S):\n"
+                    '    """A copy of the built-in under a name of its choosing."""\n')
+    return path
+
+
+def test_build_refuses_a_user_block_named_like_a_built_in(capsys, tmp_path):
+    src = _user_block(tmp_path / "clash.py", "Sbsmc")
+    line = one_line_exit_2(capsys, "build", f"{src}:Sbsmc", "--out", tmp_path / "cl")
+    assert f"{src}:Sbsmc" in line and "the built-in block Sbsmc" in line
+    assert not (tmp_path / "cl" / "Sbsmc.fmu").exists()
+
+
+def test_build_refuses_a_second_user_block_of_one_name_in_one_folder(capsys, tmp_path):
+    # building is slow (pythonfmu): one FMU is built, the second file is refused
+    # before its build starts
+    (tmp_path / "a").mkdir(), (tmp_path / "b").mkdir()
+    one = _user_block(tmp_path / "a" / "pf.py", "PFollower")
+    two = _user_block(tmp_path / "b" / "pf.py", "PFollower")
+    t = time.perf_counter()
+    code, out, err = run_cli(capsys, "build", f"{one}:PFollower", "--out", tmp_path / "f")
+    assert code == 0, err
+    first = (tmp_path / "f" / "PFollower.fmu").read_bytes()
+    line = one_line_exit_2(capsys, "build", f"{two}:PFollower", "--out", tmp_path / "f")
+    assert f"{one}:PFollower" in line and f"{two}:PFollower" in line
+    assert (tmp_path / "f" / "PFollower.fmu").read_bytes() == first
+    # the same source again is a rebuild, not a clash
+    assert run_cli(capsys, "build", f"{one}:PFollower", "--out", tmp_path / "f")[0] == 0
+    assert time.perf_counter() - t < 120
