@@ -290,3 +290,20 @@ def test_build_refuses_a_second_user_block_of_one_name_in_one_folder(capsys, tmp
     # the same source again is a rebuild, not a clash
     assert run_cli(capsys, "build", f"{one}:PFollower", "--out", tmp_path / "f")[0] == 0
     assert time.perf_counter() - t < 120
+
+
+# -- case 13: an empty chattering window is said once --------------------------------------
+@pytest.mark.parametrize("stop,empty", [(10.0, True), (20.0, True), (21.0, False)])
+def test_a_run_whose_chattering_window_is_empty_says_so_once(capsys, tmp_path, stop, empty):
+    import json
+    t = time.perf_counter()
+    code, out, err = run_cli(capsys, "run", "kinematic", "--backend", "inprocess", "--quiet",
+                             "--stop", stop, "--out", tmp_path / "o")
+    assert code == 0, err
+    flags = json.loads((tmp_path / "o" / "summary.json").read_text())["flags"]
+    said = [f for f in flags if "chattering window" in f]
+    assert len(said) == (1 if empty else 0)
+    assert out.count("chattering window") == (1 if empty else 0)
+    if empty:
+        assert "t_settle = 20.0 s is empty" in said[0] and f"t = {stop} s" in said[0]
+    assert time.perf_counter() - t < 60

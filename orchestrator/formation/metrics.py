@@ -15,7 +15,7 @@ import numpy as np
 
 from controllers.paper import T_SETTLE
 
-__all__ = ["rms", "chattering", "formation_metrics", "metric_columns", "min_clearance", "fft_length", "HF_CUTOFF_HZ",
+__all__ = ["rms", "chattering", "formation_metrics", "metric_columns", "window_is_empty", "min_clearance", "fft_length", "HF_CUTOFF_HZ",
            "T_SETTLE"]
 
 HF_CUTOFF_HZ = 5.0
@@ -35,6 +35,12 @@ def _window(t: np.ndarray, t_settle: float):
     if len(t) - start < 3:
         return start, float("nan"), float("nan")
     return start, float(t[start + 1] - t[start]), float(t[-1] - t[start])
+
+
+def window_is_empty(t: np.ndarray, t_settle: float) -> bool:
+    """Whether the chattering window ``[t_settle, end]`` holds too few rows (under 3)
+    for any chattering metric: a run that stops at or before ``t_settle``."""
+    return bool(np.isnan(_window(t, t_settle)[1]))        # (first row, dt NaN, span NaN)
 
 
 #: rows per chunk of the total variation and the sign changes (their temporaries)

@@ -24,12 +24,12 @@ from blocks import registry
 from controllers.interface import CONTROLLER_INPUT_NAMES, CONTROLLER_OUTPUT_NAMES
 from controllers.paper import T_SETTLE
 
-from ..errors import NetworkError
+from ..errors import NetworkError, fmt_time
 from ..networks.network import Annotation, Network, register_annotation
 from ..networks.ssp import attribute
 from ..running.observers import Bound, Counter
 from ..running.results import MissingColumn
-from .metrics import formation_metrics, metric_columns
+from .metrics import formation_metrics, metric_columns, window_is_empty
 
 __all__ = ["Formation", "FORMATION", "DIVERGENCE_BOUND", "formation_of", "set_formation",
            "role_of"]
@@ -146,13 +146,19 @@ class FormationAnnotation(Annotation):
     def summary(self, f: Formation, result, t_settle: Optional[float], rows: int) -> dict:
         """``t_settle`` (the paper's ``T_SETTLE`` when None) and, when rows were
         recorded, the formation's metrics, or ``metrics_missing`` saying which column
-        they lacked."""
+        they lacked; a flag when the chattering window holds no rows to measure."""
         t_settle = T_SETTLE if t_settle is None else t_settle
         out: dict = {"t_settle": t_settle}
         if not rows:
             return out
         try:
             out.update(formation_metrics(result.column, f, t_settle, chunks=result.chunks))
+            t = result.column("time")
+            if window_is_empty(t, t_settle):
+                out["flags"] = [
+                    f"the chattering window from t_settle = {fmt_time(t_settle)} s is "
+                    f"empty (the rows end at t = {fmt_time(t[-1])} s): the chattering "
+                    "metrics are NaN; stop the run later than t_settle"]
         except MissingColumn as exc:
             out["metrics_missing"] = (
                 f"formation metrics not computed: {exc}; they need each robot's "

@@ -83,7 +83,9 @@ def summary(result: RunResult, net, t_settle: Optional[float] = None) -> dict:
          "wall_s": round(result.wall_s, 4),
          "experiment": vars(net.experiment).copy(), "flags": list(result.warnings)}
     for name, value in net.annotations.items():
-        s.update(annotation_kind(name).summary(value, result, t_settle, rows))
+        part = annotation_kind(name).summary(value, result, t_settle, rows)
+        s["flags"] += part.pop("flags", [])       # the annotation's flags join the run's
+        s.update(part)
     return _clean(s)
 
 
