@@ -214,6 +214,7 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
     if out_dir is None:
         out_dir = default_out(fmi) if registry.is_builtin(ref) else _user_dir(ref, fmi)
     out_dir = Path(out_dir)
+    source = _claim_name(out_dir, name, ref, fmi)      # before any folder is made
     out_dir.mkdir(parents=True, exist_ok=True)
     script = f"{slave_module}.py"
     text = slave_source(name, module, cls, fmi)
@@ -225,7 +226,6 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
     target = out_dir / f"{name}.fmu"
     stamp = out_dir / f"{name}.fmu.sha256"
     with build_lock(out_dir, name):
-        source = _claim_name(out_dir, name, ref, fmi)
         if (not force and target.is_file() and stamp.is_file()
                 and stamp.read_text().strip() == digest):
             log.info("%s is up to date", target)

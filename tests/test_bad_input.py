@@ -271,7 +271,7 @@ def test_build_refuses_a_user_block_named_like_a_built_in(capsys, tmp_path):
     src = _user_block(tmp_path / "clash.py", "Sbsmc")
     line = one_line_exit_2(capsys, "build", f"{src}:Sbsmc", "--out", tmp_path / "cl")
     assert f"{src}:Sbsmc" in line and "the built-in block Sbsmc" in line
-    assert not (tmp_path / "cl" / "Sbsmc.fmu").exists()
+    assert not (tmp_path / "cl").exists()
 
 
 def test_build_refuses_a_second_user_block_of_one_name_in_one_folder(capsys, tmp_path):
