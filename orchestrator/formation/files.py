@@ -368,10 +368,11 @@ def is_formation_file(path: Path) -> bool:
 
 
 def load_formation(path: Path, controller: Optional[str] = None,
-                   name: Optional[str] = None) -> Network:
-    """The network of the formation file at ``path``; ``controller`` replaces the
-    followers' controller block."""
-    net = formation_from_dict(_read(path), str(path), controller, name)
+                   name: Optional[str] = None, data: Optional[dict] = None) -> Network:
+    """The network of the formation file at ``path`` (``data``: its table, read
+    already); ``controller`` replaces the followers' controller block."""
+    net = formation_from_dict(_read(path) if data is None else data, str(path),
+                              controller, name)
     net.source = Path(path)
     return net
 

@@ -19,10 +19,10 @@ def load_network(arg: str, controller: Optional[str] = None):
     # imported here, not at the top: the CLI imports this module at its start-up, and
     # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
-    from ..networks.network import load_toml
+    from ..networks.network import load_toml, read_toml
     from ..networks.ssp import load_ssp
     from .builder import CONTROLLERS, swap
-    from .files import PRESET_FILES as PRESETS, is_formation_file, load_formation, load_preset
+    from .files import PRESET_FILES as PRESETS, load_formation, load_preset
     from .roles import formation_of
     ref = None
     if controller:
@@ -32,18 +32,20 @@ def load_network(arg: str, controller: Optional[str] = None):
             raise NetworkError(f"--controller: {exc}") from None
     key = {v: k for k, v in CONTROLLERS.items()}.get(ref)    # a built-in controller
     path = Path(arg)
+    formation = False                       # a formation file (it has [[robots]])
     if arg in PRESETS:
         net = load_preset(arg, key)
-    elif path.suffix.lower() == ".toml" and is_formation_file(path):
-        net = load_formation(path, key and CONTROLLERS[key])
     elif path.suffix.lower() == ".toml":
-        net = load_toml(path)
+        data = read_toml(path)              # once: a 100,000-robot file takes seconds
+        formation = "robots" in data
+        net = (load_formation(path, key and CONTROLLERS[key], data=data) if formation
+               else load_toml(path, data))
     elif path.suffix.lower() == ".ssp":
         net = load_ssp(path)
     else:
         raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
                            "file nor an .ssp archive")
-    if ref is not None and (key is None or not (arg in PRESETS or is_formation_file(path))):
+    if ref is not None and (key is None or not (arg in PRESETS or formation)):
         form = formation_of(net)
         if form is None:
             raise NetworkError(f"{arg}: --controller needs a [formation] table naming the "

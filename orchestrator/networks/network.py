@@ -350,9 +350,10 @@ def read_toml(path: Path, what: str = "network file") -> dict:
                            f"of levels); a {what} needs only a few") from None
 
 
-def load_toml(path: Path) -> Network:
+def load_toml(path: Path, data: Optional[dict] = None) -> Network:
+    """The network of the TOML file at ``path`` (``data``: its table, read already)."""
     path = Path(path)
-    net = Network.from_dict(read_toml(path), where=str(path))
+    net = Network.from_dict(read_toml(path) if data is None else data, where=str(path))
     net.source = path
     net.base = path.resolve().parent
     return net
