@@ -103,7 +103,7 @@ def run_one(net, folder: Path, *, options, output, t_settle: float, force: bool 
         _, s, error = run_into(net, Path(folder), force=force, options=options,
                                output=output, t_settle=t_settle, files=files,
                                pieces=False)
-    except OrchestratorError as exc:        # refused before the first row
+    except (OrchestratorError, RunInterrupted) as exc:   # refused, or stopped, before the first row
         return OneRun(error=str(exc), refused=True,
                       interrupted=isinstance(exc, RunInterrupted))
     return OneRun(summary=s, columns=cols, error=str(error) if error else "",
