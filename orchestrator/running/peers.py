@@ -23,7 +23,6 @@ rows ``k = 1..N`` of both peers, for the comparisons.
 from __future__ import annotations
 
 import argparse
-import ctypes
 import json
 import sys
 import time
@@ -80,7 +79,6 @@ def _quiet_libcosim() -> None:
 def _libcosim_record(ex, order: List[str], n_steps: int, stop: float, first: int = 1):
     """Observe every Real output with a time series, run to ``stop``, return
     ``(columns, rows)`` for steps ``first..n_steps``."""
-    from libcosimpy._internal import libcosimc, wrap_function
     from libcosimpy.CosimEnums import CosimVariableCausality, CosimVariableType
     from libcosimpy.CosimObserver import CosimObserver
     observed: List[Tuple[int, int, str]] = []
@@ -96,26 +94,31 @@ def _libcosim_record(ex, order: List[str], n_steps: int, stop: float, first: int
         ts.start_time_series(idx, vr, CosimVariableType.REAL)
     if not ex.simulate_until(int(round(stop * 1e9))):
         raise RuntimeError(f"libcosim: the simulation failed: {ex.status()}")
-    # libcosimpy 0.0.6 trims its samples by counting step numbers equal to 0, which
-    # drops a real sample; call libcosimc directly and use the count it returns.
     count = n_steps - first + 1
-    Doubles, Ints = ctypes.c_double * count, ctypes.c_int64 * count
-    get = wrap_function(libcosimc(), "cosim_observer_slave_get_real_samples",
-                        ctypes.c_int64, [ctypes.c_void_p, ctypes.c_int, ctypes.c_uint32,
-                                         ctypes.c_int64, ctypes.c_size_t, Doubles, Ints,
-                                         Ints])
     columns, data = ["time"], []
     for idx, vr, col in observed:
-        vals, steps, times = Doubles(), Ints(), Ints()
-        got = get(ctypes.cast(ts.ptr(), ctypes.c_void_p), idx, vr, first, count, vals,
-                  steps, times)
-        if got != count:
-            raise RuntimeError(f"libcosim: {got} samples of {col}, expected {count}")
+        times, vals = _samples(ts, idx, vr, first, count)
+        if len(vals) != count:
+            raise RuntimeError(f"libcosim: {len(vals)} samples of {col}, expected {count}")
         if not data:
-            data.append(np.array(times[:], dtype=float) * 1e-9)
+            data.append(np.array(times, dtype=float) * 1e-9)
         columns.append(col)
-        data.append(np.array(vals[:]))
+        data.append(np.array(vals))
     return columns, np.column_stack(data)
+
+
+def _samples(ts, idx: int, vr: int, first: int, count: int):
+    """``(times [ns], values)`` of steps ``first .. first + count - 1`` through
+    libcosimpy's ``time_series_real_samples``. libcosimpy 0.0.6 trims what it returns
+    by counting the step numbers equal to 0, so a range that starts at step 0 (the
+    initial state) loses its last sample: step 0 is read alone (with the sample after
+    it, which the trim then drops), and the rest from step 1."""
+    if first == 0:
+        t0, _, v0 = ts.time_series_real_samples(idx, vr, 0, 2)
+        times, values = _samples(ts, idx, vr, 1, count - 1) if count > 1 else ([], [])
+        return list(t0[:1]) + list(times), list(v0[:1]) + list(values)
+    times, _, values = ts.time_series_real_samples(idx, vr, first, count)
+    return times, values
 
 
 def run_fmpy_ssp(ssp: Path, stop: float, step: float) -> Tuple[List[str], np.ndarray, float]:
