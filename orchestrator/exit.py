@@ -18,9 +18,9 @@ __all__ = ["end", "native_code_loaded"]
 
 
 def native_code_loaded() -> bool:
-    """Whether this process loaded an FMU's shared library (``fmi.units``)."""
-    units = sys.modules.get("orchestrator.fmi.units")
-    return bool(units is not None and units.LIBRARY_LOADED[0])
+    """Whether this process loaded an FMU's shared library (``fmi.native``)."""
+    native = sys.modules.get("orchestrator.fmi.native")
+    return bool(native is not None and native.LIBRARY_LOADED[0])
 
 
 def end(code: int, native: bool = None) -> None:

@@ -142,9 +142,12 @@ def warn_on_every_call(unit):
     unit.reader, unit.writer = buffered(unit.reader), buffered(unit.writer)
     stepper = unit.stepper
     unit.stepper = lambda: warning(stepper())
-    pusher = getattr(unit, "pusher", None)
-    if pusher is not None:
-        unit.pusher = lambda *x: warning(pusher(*x))
+    pusher = unit.pusher
+
+    def push(*x):
+        call = pusher(*x)
+        return None if call is None else warning(call)
+    unit.pusher = push
 
 
 def largest_prime_factor(m: int) -> int:

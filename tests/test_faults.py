@@ -102,3 +102,69 @@ def test_an_fmu_that_fails_to_instantiate(capsys, tmp_path, monkeypatch, faulty_
     assert s["status"] == "failed" and s["rows"] == 0
     seen = events(log)
     assert "free good" in seen and "terminate good" not in seen  # never initialized
+
+
+QUITTER = '''
+import sys
+from blocks import Block, Output, Param
+
+
+class Quitter(Block):
+    """The time; ``sys.exit(3)`` from ``t_exit`` on, in its step (where = 0), its
+    outputs (1) or its initialization (2)."""
+    PARAMETERS = (Param("t_exit", 0.3, "s", "when the block calls sys.exit"),
+                  Param("where", 0.0, "1", "0 step, 1 outputs, 2 initialization"))
+    INPUTS = ()
+    OUTPUTS = (Output("y", "s", "the time"),)
+
+    def _reset(self, start_time):
+        if self.where == 2:
+            sys.exit(3)
+        self.t = start_time
+
+    def _evaluate(self):
+        if self.where == 1 and self.t >= self.t_exit - 1e-12:
+            sys.exit(3)
+        return (self.t,)
+
+    def _advance(self, t, h):
+        if self.where == 0 and t >= self.t_exit - 1e-12:
+            sys.exit(3)
+        self.t = t + h
+'''
+
+EXITS = {
+    # (backend, where): (the message, rows kept)
+    ("inprocess", 0): ("instance 'q': step at t = 0.3 s failed: SystemExit(3)", 4),
+    ("inprocess", 1): ("instance 'q': outputs at t = 0.3 s failed: SystemExit(3)", 3),
+    ("inprocess", 2): ("instance 'q': initialization failed: SystemExit(3)", 0),
+    # the same block through an FMU: pythonfmu makes the SystemExit a fatal status
+    ("fmu", 0): ("instance 'q' (quitter.py:Quitter): fmi2DoStep returned fatal at "
+                 "t = 0.3 s: SystemExit: 3", 4),
+}
+
+
+@pytest.mark.parametrize("backend, where", sorted(EXITS))
+def test_a_block_that_calls_sys_exit_ends_the_run_in_one_line_with_its_rows(
+        capsys, tmp_path, monkeypatch, backend, where):
+    # a SystemExit raised by a block ends the run as its exception would, instead of
+    # ending the process silently with only a .partial.csv left
+    message, rows = EXITS[(backend, where)]
+    (tmp_path / "quitter.py").write_text(QUITTER)
+    net = Network(name="quit")
+    net.experiment.start, net.experiment.stop, net.experiment.step = 0.0, 1.0, 0.1
+    net.add("q", "quitter.py:Quitter", where=float(where))
+    save_toml(net, tmp_path / "quit.toml")
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    code, _, err = run_cli(capsys, "run", "quit.toml", "--backend", backend, "--out", out,
+                           "--fmu-dir", tmp_path / "fmus", "--quiet")
+    assert code == 1
+    assert err.splitlines()[-1] == f"formation-cosim: error: {message}", err
+    lines = (out / "results.csv").read_text().splitlines()
+    assert lines[0] == '"time","q.y"' and len(lines) == 1 + rows
+    if rows:
+        assert read_csv(out / "results.csv")[1][-1, 0] == pytest.approx(0.1 * (rows - 1))
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "failed" and s["reason"] == message and s["rows"] == rows
+    assert not list(out.glob("*partial*"))

@@ -14,7 +14,7 @@ from blocks import registry
 from conftest import run_cli
 from orchestrator.errors import NetworkError
 from orchestrator.fmi.model import interface_from_model_description
-from orchestrator.fmi.units import Fmu3Unit, FmuCache, FmuUnit
+from orchestrator.fmi.units import Fmi2Unit, Fmi3Unit, FmuCache, fmu_unit
 from orchestrator.networks.formation import preset
 from orchestrator.networks.network import Network, save_toml
 from orchestrator.running.master import simulate
@@ -153,12 +153,12 @@ def test_interface_of_an_fmi3_fmu_is_that_of_its_fmi2_twin(fmu3_paths, fmu_paths
         assert i3.depends == i2.depends
 
 
-def test_fmu_unit_of_an_fmi3_fmu_is_an_fmu3_unit(fmu3_paths, fmu_paths):
+def test_the_unit_of_an_fmi3_fmu_is_an_fmi3_unit(fmu3_paths, fmu_paths):
     cache = FmuCache()
     try:
-        u3 = FmuUnit("a", fmu3_paths["WmrPlant"], cache)
-        u2 = FmuUnit("b", fmu_paths["WmrPlant"], cache)
-        assert type(u3) is Fmu3Unit and type(u2) is FmuUnit
+        u3 = fmu_unit("a", fmu3_paths["WmrPlant"], cache)
+        u2 = fmu_unit("b", fmu_paths["WmrPlant"], cache)
+        assert type(u3) is Fmi3Unit and type(u2) is Fmi2Unit
         for u in (u3, u2):
             u.instantiate(0.0, 1.0)
             u.set_parameters({"x0": 0.75})

@@ -235,7 +235,7 @@ def test_a_step_over_its_time_limit_ends_the_run(blocks):
     with pytest.raises(SimulationError) as e:
         simulate(clock_net(blocks, bad_at=0.2, mode=2), backend="inprocess",
                  step_timeout=0.1)
-    assert str(e.value) == ("instance 'c': fmi2DoStep at t = 0.2 s took longer than the "
+    assert str(e.value) == ("instance 'c': step at t = 0.2 s took longer than the "
                             "per-step limit of 0.1 s")
     assert len(e.value.result.rows) == 3
     # the same steps within a longer limit run to the end
@@ -548,9 +548,9 @@ def failing(unit, call, status, when):
         unit.stepper = steps
 
 
-@pytest.mark.parametrize("unit, call, what", [("c", "get", "fmi2GetReal"),
-                                              ("f", "set", "fmi2SetReal"),
-                                              ("c", "step", "fmi2DoStep")])
+@pytest.mark.parametrize("unit, call, what", [("c", "get", "outputs"),
+                                              ("f", "set", "set_inputs"),
+                                              ("c", "step", "step")])
 @pytest.mark.parametrize("status, label", [(2, "discard"), (3, "error")])
 @pytest.mark.parametrize("timeout", [None, 5.0])
 def test_a_call_that_fails_ends_the_run_naming_it_and_its_time(blocks, monkeypatch, unit,
@@ -567,7 +567,7 @@ def test_a_call_that_fails_ends_the_run_naming_it_and_its_time(blocks, monkeypat
 
 def test_a_read_that_fails_in_initialization_names_the_start_time(blocks, monkeypatch):
     wrap_units(monkeypatch, lambda u: failing(u, "get", 3, 0.0) if u.name == "c" else None)
-    with pytest.raises(SimulationError, match=r"^instance 'c': fmi2GetReal returned error "
+    with pytest.raises(SimulationError, match=r"^instance 'c': outputs returned error "
                                               r"at t = 0\.5 s$"):
         simulate(clock_net(blocks, start=0.5, stop=1.0), backend="inprocess")
 
@@ -615,9 +615,10 @@ def test_the_options_reach_the_units_and_their_interfaces(blocks, monkeypatch, t
     seen = {}
     real_make, real_itfs = master_mod.make_unit, master_mod.interfaces_of
 
-    def make(*a):
-        seen.setdefault("make", []).append(a[2:4] + a[5:])
-        return real_make(*a)
+    def make(name, ref, **options):
+        seen.setdefault("make", []).append(
+            {k: v for k, v in options.items() if k != "cache"})
+        return real_make(name, ref, **options)
 
     def itfs(net, fmu_dir, cache, backend):
         seen["itfs"] = (fmu_dir, backend)
@@ -629,7 +630,8 @@ def test_the_options_reach_the_units_and_their_interfaces(blocks, monkeypatch, t
     master_mod.Master(net, RunOptions(backend="inprocess", fmu_dir=tmp_path / "fmus",
                                       isolate=True)).run()
     assert seen["itfs"] == (tmp_path / "fmus", "inprocess")
-    assert seen["make"] == [("inprocess", tmp_path / "fmus", tmp_path, True)] * 2
+    assert seen["make"] == [dict(backend="inprocess", fmu_dir=tmp_path / "fmus",
+                                 base=tmp_path, isolate=True)] * 2
 
 
 def test_an_input_left_unconnected_is_said_at_debug_level(blocks, caplog):
@@ -661,7 +663,7 @@ def test_a_call_that_fails_inside_a_loop_names_it_and_its_time(blocks, monkeypat
                else None)
     with pytest.raises(SimulationError) as e:
         simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
-    assert str(e.value) == f"instance 'b': fmi2GetReal returned {label} at t = 0.3 s"
+    assert str(e.value) == f"instance 'b': outputs returned {label} at t = 0.3 s"
     assert len(e.value.result.rows) == 3
 
 
@@ -694,7 +696,7 @@ def test_an_input_set_after_the_row_is_a_late_input_and_its_failure_ends_the_run
                        if u.name == "s" else None)
             with pytest.raises(SimulationError) as e:
                 simulate(sink_net(blocks), backend="inprocess", step_timeout=timeout)
-            assert str(e.value) == f"instance 's': fmi2SetReal returned {label} at t = 0.3 s"
+            assert str(e.value) == f"instance 's': set_inputs returned {label} at t = 0.3 s"
             assert len(e.value.result.rows) == 4          # the row of 0.3 s came first
 
 
@@ -725,7 +727,7 @@ def test_a_read_that_fails_in_initialization_names_the_start_time_for_each_statu
             return get_, buf
         unit.reader = read
     wrap_units(monkeypatch, lambda u: first_read_fails(u) if u.name == "c" else None)
-    with pytest.raises(SimulationError, match=rf"^instance 'c': fmi2GetReal returned {label} "
+    with pytest.raises(SimulationError, match=rf"^instance 'c': outputs returned {label} "
                                               r"at t = 0\.5 s$"):
         simulate(clock_net(blocks, start=0.5, stop=1.0), backend="inprocess")
 

@@ -563,8 +563,8 @@ def test_an_fmu_logs_safely_after_fmpy_simulated_another_in_the_same_process(tmp
     # An FMU of ours logging afterwards (here: the wrong-GUID message) crashed the
     # process with SIGILL or SIGSEGV until the master re-armed the proxy per instance.
     from fmpy import simulate_fmu
-    from orchestrator.fmi.units import fmu_logger
-    fmu_logger()                      # the master's logger exists before fmpy's run
+    from orchestrator.fmi.native import fmi2_callbacks
+    fmi2_callbacks()                  # the master's logger is armed before fmpy's run
     good = typed_fmu(tmp_path / "good")
     from fmpy.fmi2 import fmi2CallbackLoggerTYPE
     simulate_fmu(str(good), stop_time=0.1, step_size=0.05, debug_logging=True,

@@ -1,20 +1,31 @@
-"""The unit of one block for a backend: an FMU in this process, an FMU in a child
-process of its own (``--isolate``), or the plain-Python block."""
+"""The unit of one block for a backend: an FMU in this process (``Fmi2Unit`` or
+``Fmi3Unit`` by its FMI version), an FMU in a child process of its own
+(``--isolate``), or the plain-Python block. Every one is a ``unit.Unit``."""
 from __future__ import annotations
 
+from pathlib import Path
+from typing import Optional
+
+from .cache import FmuCache
+from .inprocess import InProcessUnit
 from .isolate import IsolatedUnit
-from .units import FmuCache, FmuUnit, InProcessUnit, resolve_fmu
+from .resolve import resolve_fmu
+from .unit import Unit
+from .versions import fmu_unit
 
-__all__ = ["make_unit"]
+__all__ = ["make_unit", "fmu_unit"]
 
 
-def make_unit(name: str, ref: str, backend: str, fmu_dir, cache: FmuCache, base=None,
-              isolate: bool = False):
-    """The unit of one block for ``backend`` (``"fmu"`` or ``"inprocess"``); with
-    ``isolate``, an FMU runs in a child process of its own (``fmi.isolate``)."""
+def make_unit(name: str, ref: str, *, cache: FmuCache, backend: str = "fmu",
+              fmu_dir: Optional[Path] = None, base: Optional[Path] = None,
+              isolate: bool = False) -> Unit:
+    """The unit of the block ``ref`` as instance ``name``, for ``backend`` (``"fmu"``
+    or ``"inprocess"``); with ``isolate``, an FMU runs in a child process of its own
+    (``fmi.isolate``). ``fmu_dir``, ``base`` and ``cache`` resolve ``ref`` as
+    ``resolve.resolve_fmu`` does."""
     if backend == "inprocess":
         return InProcessUnit(name, ref)
-    path = resolve_fmu(ref, fmu_dir, f"block {name!r}", cache, base)
+    path = resolve_fmu(ref, where=f"block {name!r}", fmu_dir=fmu_dir, cache=cache, base=base)
     if isolate:
         return IsolatedUnit(name, path, cache)
-    return FmuUnit(name, path, cache)
+    return fmu_unit(name, path, cache)

@@ -1,9 +1,9 @@
 """Process isolation: each FMU instance in a child process of its own.
 
 An FMU is foreign native code: a segmentation fault, a bus error or an ``abort()`` in
-it ends the process that loaded it. ``IsolatedUnit`` runs the unit (``FmuUnit``, or
-``Fmu3Unit`` for an FMI 3.0 FMU: the same code as without isolation) in a child
-process and offers the master the same interface, each call a message over a pipe.
+it ends the process that loaded it. ``IsolatedUnit`` runs the unit (``Fmi2Unit``, or
+``Fmi3Unit`` for an FMI 3.0 FMU: the same code as without isolation) in a child
+process and is a ``Unit`` itself, each call a message over a pipe.
 When the child dies, the call that was waiting for it raises ``FmiCallError`` naming the instance, the call, the signal and
 the time, and the master keeps the rows computed until then, as for any failed call.
 
@@ -17,6 +17,7 @@ and exits.
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import socket
@@ -28,9 +29,12 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
 from ..errors import NetworkError, OrchestratorError, fmt_time
+from .cache import FmuCache
 from .check import is_fmi3
-from .model import Status, interface_from_model_description
-from .units import FmiCallError, FmuCache
+from .fmi2 import CTYPES
+from .model import Status
+from .unit import Call, FmiCallError, Unit
+from .versions import fmu_unit
 
 __all__ = ["IsolatedUnit", "START_TIMEOUT_S"]
 
@@ -39,11 +43,11 @@ START_TIMEOUT_S = 60.0
 
 
 def _serve(conn, name: str, path: str, shown: str) -> None:
-    """The child: one ``FmuUnit`` driven by messages ``(op, args)``; each answer is
-    ``("ok", value)`` or ``("error", kind, message, fatal)``."""
+    """The child: one FMU unit (``versions.fmu_unit``) driven by messages
+    ``(op, args)``; each answer is ``("ok", value)`` or ``("error", kind, message,
+    fatal)``."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)
-    from .units import FmuUnit
     cache = FmuCache()
     unit = None
     calls: List = []          # id -> (fn, buf)
@@ -51,7 +55,7 @@ def _serve(conn, name: str, path: str, shown: str) -> None:
     try:
         try:
             cache.shown[Path(path).resolve()] = shown
-            unit = FmuUnit(name, Path(path), cache)
+            unit = fmu_unit(name, Path(path), cache)
             conn.send(("ok", None))
         except Exception as exc:  # noqa: BLE001 - reported to the master
             conn.send(_error(exc))
@@ -106,18 +110,17 @@ def _error(exc: Exception):
     return ("error", kind, message, bool(getattr(exc, "fatal", False)))
 
 
-class IsolatedUnit:
-    """An FMU instance in a child process, behind the interface of ``FmuUnit``."""
+class IsolatedUnit(Unit):
+    """An FMU instance in a child process."""
 
     def __init__(self, name: str, path: Path, cache: FmuCache) -> None:
-        self.name = name
-        self.path = Path(path)
-        md = cache.model_description(path)
-        self.shown = cache.shown.get(self.path.resolve(), str(path))
-        self.interface = interface_from_model_description(md)
+        self.name, self.path = name, Path(path)
+        self.shown = cache.shown_as(path)
+        self.interface = cache.interface(path)
         self.fatal = False
         self._t: Optional[float] = None
-        self._prefix = "fmi3" if is_fmi3(md) else "fmi2"     # in messages only
+        # in messages only
+        self._prefix = "fmi3" if is_fmi3(cache.model_description(path)) else "fmi2"
         # a fresh interpreter (not a fork of this one, which holds FMUs and threads)
         # running this module, the project's own code first on its path
         ours, theirs = socket.socketpair()
@@ -198,12 +201,10 @@ class IsolatedUnit:
     def exit_initialization(self) -> None:
         self._ask("exit_initialization", ())
 
-    def reader(self, call_type: str, names: Sequence[str], out=None):
-        from .units import CTYPES
-        import ctypes
-        k = self._ask("reader", (call_type, list(names)))
+    def reader(self, kind: str, names: Sequence[str], out=None):
+        k = self._ask("reader", (kind, list(names)))
         buf = ((ctypes.c_double * len(names)).from_buffer(out) if out is not None
-               else (CTYPES[call_type] * len(names))())
+               else (CTYPES[kind] * len(names))())
         send, recv = self._conn.send, self._conn.recv
 
         def get():
@@ -219,10 +220,9 @@ class IsolatedUnit:
             return status
         return get, buf
 
-    def writer(self, call_type: str, names: Sequence[str], table=None):
-        from .units import CTYPES
-        k = self._ask("writer", (call_type, list(names), table))
-        buf = (CTYPES[call_type] * len(names))()
+    def writer(self, kind: str, names: Sequence[str], table=None):
+        k = self._ask("writer", (kind, list(names), table))
+        buf = (CTYPES[kind] * len(names))()
         send, recv = self._conn.send, self._conn.recv
 
         def set_():
@@ -259,7 +259,12 @@ class IsolatedUnit:
         self.fatal = self.fatal or fatal
         raise FmiCallError(message, fatal=fatal)
 
-    def fail(self, call: str, status: int, t: float) -> None:
+    def call_name(self, call: Call) -> str:
+        if call == Call.DO_STEP:
+            return f"{self._prefix}DoStep"
+        return self._ask("call_name", (call,))
+
+    def fail(self, call: Call, status: int, t: float) -> None:
         self._t = t
         self._ask("fail", (call, status, t))
 

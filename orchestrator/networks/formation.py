@@ -106,7 +106,7 @@ def ports(ref: str, fmu_dir=None) -> Ports:
     from ..fmi.units import FmuCache, interface_of
     cache = FmuCache()
     try:
-        itf = interface_of(ref, fmu_dir, cache, f"block {ref!r}", "fmu")
+        itf = interface_of(ref, where=f"block {ref!r}", cache=cache, fmu_dir=fmu_dir)
     finally:
         cache.close()
     return Ports(tuple(itf.parameters), tuple(itf.inputs), tuple(itf.outputs))

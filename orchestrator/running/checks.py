@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Iterator, Optional
 
-from ..fmi.units import FmuCache, FmuUnit, resolve_fmu
+from ..fmi.units import FmuCache, fmu_unit, resolve_fmu
 from ..networks.network import Network
 from .master import interfaces_of
 from .schedule import Schedule, plan
@@ -29,7 +29,7 @@ class Checked:
 
 def probe(path: Path, cache: FmuCache, name: str = "probe") -> None:
     """Load the FMU's library, instantiate it and free it: what ``run`` does first."""
-    unit = FmuUnit(name, path, cache)
+    unit = fmu_unit(name, path, cache)
     try:
         unit.instantiate(0.0, 1.0)
     finally:
@@ -45,7 +45,8 @@ def check_network(net: Network, fmu_dir: Optional[Path] = None,
     cache = FmuCache()
     try:
         base = getattr(net, "base", None)
-        paths = {n: resolve_fmu(b.fmu, fmu_dir, f"block {n!r}", cache, base)
+        paths = {n: resolve_fmu(b.fmu, where=f"block {n!r}", fmu_dir=fmu_dir, cache=cache,
+                                base=base)
                  for n, b in net.blocks.items()}
         itfs = interfaces_of(net, fmu_dir, cache)
         sched = plan(net, itfs, algebraic_loops)

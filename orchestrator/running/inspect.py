@@ -39,9 +39,9 @@ def variable_table(variables) -> List[str]:
 def fmu_info_lines(target: str, fmu_dir: Optional[Path]) -> List[str]:
     cache = FmuCache()
     try:
-        path = resolve_fmu(target, fmu_dir, target, cache)
+        path = resolve_fmu(target, where=target, fmu_dir=fmu_dir, cache=cache)
         md = cache.model_description(path, target)
-        itf = interface_of(target, fmu_dir, cache, target, "fmu")
+        itf = interface_of(target, where=target, cache=cache, fmu_dir=fmu_dir)
     finally:
         cache.close()
     lines = [f"{target}: {itf.description}", "",

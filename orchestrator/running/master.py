@@ -23,8 +23,10 @@ import numpy as np
 
 from ..errors import (NetworkError, OrchestratorError, RunInterrupted, SimulationError,
                       fmt_time)
+from ..fmi.cache import FmuCache
 from ..fmi.factory import make_unit
-from ..fmi.units import FmuCache, interface_of
+from ..fmi.resolve import interface_of
+from ..fmi.unit import Call, Unit
 from ..fmi.model import Interface
 from ..networks.network import Network
 from .observers import (CHUNK_ROWS, FiniteCheck, Limits, MemoryRecorder, Observer,
@@ -87,7 +89,8 @@ class RunOptions:
 def interfaces_of(net: Network, fmu_dir, cache, backend: str = "fmu") -> Dict[str, Interface]:
     """The checked interface of every block of ``net``, by instance name."""
     base = getattr(net, "base", None)
-    return {name: interface_of(b.fmu, fmu_dir, cache, f"block {name!r}", backend, base)
+    return {name: interface_of(b.fmu, where=f"block {name!r}", cache=cache, fmu_dir=fmu_dir,
+                               base=base, backend=backend)
             for name, b in net.blocks.items()}
 
 
@@ -130,7 +133,7 @@ class Master:
 
     def run(self) -> RunResult:
         cache = FmuCache()
-        self.units: Dict[str, object] = {}
+        self.units: Dict[str, Unit] = {}
         try:
             itfs = interfaces_of(self.net, self.opts.fmu_dir, cache, self.opts.backend)
             self.sched = plan(self.net, itfs, self.opts.algebraic_loops)
@@ -138,9 +141,10 @@ class Master:
                 log.debug("input %s is not connected: it keeps its start value", u)
             base = getattr(self.net, "base", None)
             for name, b in self.net.blocks.items():
-                self.units[name] = make_unit(name, b.fmu, self.opts.backend,
-                                             self.opts.fmu_dir, cache, base,
-                                             self.opts.isolate)
+                self.units[name] = make_unit(name, b.fmu, cache=cache,
+                                             backend=self.opts.backend,
+                                             fmu_dir=self.opts.fmu_dir, base=base,
+                                             isolate=self.opts.isolate)
             return self._run()
         finally:
             problems = []
@@ -260,17 +264,18 @@ class Master:
                     for step, u in steps:
                         status = step(t, dt, 1)
                         if status > 1:
-                            u.fail("fmi2DoStep", status, t)
+                            u.fail(Call.DO_STEP, status, t)
                 else:
                     for step, u in steps:
                         t_call = time.perf_counter()
                         status = step(t, dt, 1)
                         if status > 1:
-                            u.fail("fmi2DoStep", status, t)
+                            u.fail(Call.DO_STEP, status, t)
                         if time.perf_counter() - t_call > timeout:
                             raise SimulationError(
-                                f"instance {u.name!r}: fmi2DoStep at t = {fmt_time(t)} s "
-                                f"took longer than the per-step limit of {timeout} s")
+                                f"instance {u.name!r}: {u.call_name(Call.DO_STEP)} at "
+                                f"t = {fmt_time(t)} s took longer than the per-step limit "
+                                f"of {timeout} s")
                 stop.stepping = False
                 if stop:
                     raise KeyboardInterrupt

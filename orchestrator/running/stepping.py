@@ -15,22 +15,24 @@ argument and returns an FMI status, so the master's loop is the same for all:
 0/1, Enumeration) in one float64 array in column order, Strings in a list. Its
 ``reads`` and ``writes`` build the typed, batched FMI calls of one visit on
 preallocated ctypes arrays; a write whose values did not change since its last call
-is left out (FMI keeps an input's value until it is set). A unit that offers
-``pusher(names, values, cols)`` (a plain block run in process) gets its Real inputs
-straight from the array of outputs, set at every call: for it the comparison would
-cost more than the set.
+is left out (FMI keeps an input's value until it is set). A unit whose
+``pusher(names, values, cols)`` gives a call (a plain block run in process) gets its
+Real inputs straight from the array of outputs, set at every call: for it the
+comparison would cost more than the set. Each call is listed with its unit and its
+neutral name (``Call.get("Real")``, ``Call.set("Real")``), which the unit's ``fail``
+says as its own call.
 """
 from __future__ import annotations
 
 import ctypes
 import operator
 from dataclasses import dataclass, field
-from typing import Dict, List, Sequence, Tuple
+from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..errors import SimulationError, fmt_time
-from ..fmi.model import NUMERIC
+from ..fmi.unit import Call, StatusCall, Unit
 from .schedule import Loop, Schedule, Visit
 
 __all__ = ["Calls", "Values", "ZeroDelay", "Jacobi", "JacobiZeroStart", "STRATEGIES",
@@ -39,7 +41,10 @@ __all__ = ["Calls", "Values", "ZeroDelay", "Jacobi", "JacobiZeroStart", "STRATEG
 #: fixed-point iteration of an algebraic loop: sweeps and tolerance on the outputs
 LOOP_SWEEPS, LOOP_TOL = 100, 1e-12
 
-Call = Tuple[object, object, str]        # (fn() -> status, unit, FMI call name)
+#: one call of a list: (fn() -> status, its unit, the call's neutral name)
+Planned = Tuple[StatusCall, Optional[Unit], Call]
+#: the name of a loop's sweep (no unit of its own: it raises rather than fails)
+SWEEP = Call("iterate")
 
 
 class LoopDiverged(SimulationError):
@@ -50,12 +55,12 @@ class LoopDiverged(SimulationError):
 class Calls:
     """What a strategy asks of the master at each time point ``t_k``."""
 
-    init: List[Call]                      # once, in initialization mode
-    read_first: List[Call]                # at k = 0, before the row is recorded
-    read: List[Call]                      # at k > 0
-    advance_first: List[Call]             # before the first fmi2DoStep
-    advance: List[Call]                   # before every other fmi2DoStep
-    per_step: int = 0                     # FMI calls per step, fmi2DoStep included
+    init: List[Planned]                   # once, in initialization mode
+    read_first: List[Planned]             # at k = 0, before the row is recorded
+    read: List[Planned]                   # at k > 0
+    advance_first: List[Planned]          # before the first step
+    advance: List[Planned]                # before every other step
+    per_step: int = 0                     # calls per step, the steps included
 
 
 def _group(names: Sequence[str], table) -> Dict[str, List[str]]:
@@ -80,11 +85,11 @@ class Values:
         self.now = [0.0]                  # the time point, for loops' messages
 
     # -- reads -----------------------------------------------------------------------
-    def reads(self, unit, names: Sequence[str]) -> List[Call]:
+    def reads(self, unit: Unit, names: Sequence[str]) -> List[Planned]:
         itf = unit.interface
         calls = []
         for typ, outs in _group(names, itf.outputs).items():
-            what = f"fmi2Get{typ}"
+            what = Call.get(typ)
             if typ == "String":
                 get, buf = unit.reader(typ, outs)
                 cols = [self.str[f"{unit.name}.{o}"] for o in outs]
@@ -124,22 +129,21 @@ class Values:
         return read
 
     # -- writes ----------------------------------------------------------------------
-    def writes(self, unit, names: Sequence[str], zero: bool = False) -> List[Call]:
+    def writes(self, unit: Unit, names: Sequence[str], zero: bool = False) -> List[Planned]:
         """Set the inputs ``names`` of ``unit`` from their wires' sources (``zero``:
         to 0, false or the empty text)."""
         itf = unit.interface
-        direct = getattr(unit, "pusher", None)     # a plain block: set straight away
         calls = []
         for typ, ins in _group(names, itf.inputs).items():
-            what = f"fmi2Set{typ}"
+            what = Call.set(typ)
             srcs = [self.sched.sources[(unit.name, i)] for i in ins]
             if typ == "String":
                 cols = [self.str[f"{s}.{o}"] for s, o in srcs]
             else:
                 cols = [self.num[f"{s}.{o}"] for s, o in srcs]
-            if direct is not None and typ == "Real" and not zero:
-                call = direct(ins, self.yc, cols)
-            else:
+            # a plain block: its Real inputs set straight from the outputs
+            call = unit.pusher(ins, self.yc, cols) if typ == "Real" and not zero else None
+            if call is None:
                 set_, buf = unit.writer(typ, ins)
                 if zero:
                     call = self._zero(set_, buf, typ)
@@ -200,10 +204,10 @@ class Values:
         return push
 
     # -- a schedule's visits -----------------------------------------------------------
-    def visit(self, unit, v: Visit) -> List[Call]:
+    def visit(self, unit: Unit, v: Visit) -> List[Planned]:
         return self.writes(unit, v.sets) + self.reads(unit, v.gets)
 
-    def loop(self, units, lp: Loop) -> Call:
+    def loop(self, units, lp: Loop) -> Planned:
         """One call that sweeps the loop's visits until its numeric outputs settle
         (``LOOP_TOL``) and its Strings repeat."""
         calls = [c for v in lp.visits for c in self.visit(units[v.unit], v)]
@@ -228,10 +232,10 @@ class Values:
                     return 0
             raise LoopDiverged(f"algebraic loop {names}: fixed-point iteration did not "
                                f"converge in {LOOP_SWEEPS} sweeps at t = {fmt_time(now[0])} s")
-        return sweep, None, "fixed-point iteration"
+        return sweep, None, SWEEP
 
-    def zero_delay(self, units) -> List[Call]:
-        calls: List[Call] = []
+    def zero_delay(self, units) -> List[Planned]:
+        calls: List[Planned] = []
         for phase in self.sched.phases:
             for item in phase:
                 if isinstance(item, Loop):

@@ -274,7 +274,8 @@ def _fmu_files(nets: dict, fmu_dir: Optional[Path]):
             for inst, b in net.blocks.items():
                 if registry.is_builtin(b.fmu):
                     continue
-                data = resolve_fmu(b.fmu, fmu_dir, f"block {inst!r}", cache).read_bytes()
+                data = resolve_fmu(b.fmu, where=f"block {inst!r}", fmu_dir=fmu_dir,
+                                   cache=cache).read_bytes()
                 fname = f"{hashlib.sha256(data).hexdigest()[:12]}-{Path(b.fmu).name}"
                 if not fname.endswith(".fmu"):
                     fname += ".fmu"
