@@ -3,6 +3,9 @@
 One ``FmuCache`` per run (or per command) holds them in one temporary folder, which
 ``close()`` removes; every FMU goes through ``check.check_fmu`` once, and every
 archive member is extracted through ``archive`` (size limits, no path outside).
+
+fmpy is imported inside the functions that use it: a run of plain blocks in process
+never loads it (about 0.1 s of start-up).
 """
 from __future__ import annotations
 

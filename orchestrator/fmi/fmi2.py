@@ -5,6 +5,9 @@ arrays: ``fmi2Instantiate`` with the process's one set of callbacks (messages go
 ``messages.FmuMessages``), ``fmi2SetupExperiment`` with the start and stop time and
 no tolerance, ``fmi2Get<T>``/``fmi2Set<T>`` batched per type (Enumeration as
 Integer), ``fmi2DoStep``. Messages name these calls.
+
+fmpy is imported inside the functions that use it: a run of plain blocks in process
+never loads it (about 0.1 s of start-up).
 """
 from __future__ import annotations
 

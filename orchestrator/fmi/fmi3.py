@@ -8,6 +8,9 @@ the simulation fails the run with a line naming what it asked. The master's call
 name the kinds FMI 2.0 calls by (``Call.get("Real")``); this unit maps them onto its
 own types (Float64; Int32 and Int64 behind one Integer; Enumeration as Int64), and
 its messages name the FMI 3.0 calls (``fmi3GetFloat64``, ``fmi3DoStep``).
+
+fmpy is imported inside the functions that use it: a run of plain blocks in process
+never loads it (about 0.1 s of start-up).
 """
 from __future__ import annotations
 

@@ -30,6 +30,9 @@ and nowhere else:
    callback per instance (``fmi3_log_callback``): no proxy.
 
 Every message reaches the one ``messages.FmuMessages`` of the process.
+
+fmpy is imported inside the functions that use it: a run of plain blocks in process
+never loads it (about 0.1 s of start-up).
 """
 from __future__ import annotations
 
