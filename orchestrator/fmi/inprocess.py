@@ -80,17 +80,17 @@ class InProcessUnit(Unit):
             def get():
                 try:
                     buf[:] = block.outputs()
+                    return 0
                 except SystemExit as exc:
                     return exited(call, exc)
-                return 0
         else:
             def get():
                 try:
                     out_ = block.outputs()
+                    buf[:] = [out_[k] for k in idx]
+                    return 0
                 except SystemExit as exc:
                     return exited(call, exc)
-                buf[:] = [out_[k] for k in idx]
-                return 0
         return get, buf
 
     def writer(self, kind: str, names: Sequence[str], table=None):
@@ -116,16 +116,16 @@ class InProcessUnit(Unit):
                 def push():
                     try:
                         set_inputs((values[c],))
+                        return 0
                     except SystemExit as exc:
                         return exited(call, exc)
-                    return 0
             else:
                 def push():
                     try:
                         set_inputs(pick(values))
+                        return 0
                     except SystemExit as exc:
                         return exited(call, exc)
-                    return 0
             return push
         invalidate = block.invalidate
         if len(cols) == 1:
@@ -150,9 +150,9 @@ class InProcessUnit(Unit):
         def step(t, h, _flag=1):
             try:
                 block.step(t, h)
+                return 0
             except (Exception, SystemExit) as exc:
                 raise failed(f"step at t = {fmt_time(t)} s", exc) from None
-            return 0
         return step
 
     def call_name(self, call: Call) -> str:
