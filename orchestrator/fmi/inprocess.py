@@ -2,10 +2,11 @@
 
 Every variable is Real. The unit calls the block's own methods (``set_parameter``,
 ``initialize``, ``outputs``, ``set_inputs``, ``step``), and its messages name them.
-An exception raised by the block ends the run as an FMU's error status does: one line
-naming the instance, the call and the time, the rows until then kept. So does
-``sys.exit()`` called by a block: the ``SystemExit`` becomes the unit's failure
-instead of ending the process.
+An exception raised by the block ends the run as an FMU's error status does, the rows
+until then kept (in its step, initialization: one line naming the instance, the call
+and the time). So does ``sys.exit()`` called in any of the block's calls: the
+``SystemExit`` becomes the unit's failure, one line naming the instance, the call and
+the time, instead of ending the process.
 """
 from __future__ import annotations
 
