@@ -4,7 +4,7 @@ CoSimulation, a modelIdentifier that names a file inside the FMU, the binary for
 platform present (FMI 2.0: ``binaries/linux64``, FMI 3.0: ``binaries/x86_64-linux``,
 fmpy's names) and a well-formed shared library, ``resources/`` where the FMU needs it.
 The GUID (FMI 3.0: instantiation token) and the library's loading are checked when an
-instance is made (``FmuUnit``, ``Fmu3Unit``), which ``validate`` does once per FMU file.
+instance is made (``Fmi2Unit``, ``Fmi3Unit``), which ``validate`` does once per FMU file.
 
 Of FMI 3.0 this master runs what FMI 2.0 co-simulation also has: scalar variables of
 the types Float64, Int32, Int64, Boolean, String and Enumeration, stepped by

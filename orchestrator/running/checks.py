@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Iterator, Optional
 
-from ..fmi.units import FmuCache, FmuUnit, resolve_fmu
+from ..fmi.units import FmuCache, fmu_unit, resolve_fmu
 from ..networks.network import Network
 from .master import interfaces_of
 from .schedule import Schedule, plan
@@ -29,7 +29,7 @@ class Checked:
 
 def probe(path: Path, cache: FmuCache, name: str = "probe") -> None:
     """Load the FMU's library, instantiate it and free it: what ``run`` does first."""
-    unit = FmuUnit(name, path, cache)
+    unit = fmu_unit(name, path, cache)
     try:
         unit.instantiate(0.0, 1.0)
     finally:
