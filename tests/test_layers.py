@@ -60,9 +60,7 @@ def test_the_core_builds_no_formation_name():
 
 # a private name reached into, allowed while the module that owns it says why; an entry
 # that is no longer in the tree fails, so the list shrinks with the code
-ALLOWED_PRIVATE = {
-    ("orchestrator/running/peers.py", "libcosimpy._internal"),
-}
+ALLOWED_PRIVATE: set = set()   # none left: peers read libcosim's public time series
 
 
 def private_reaches():

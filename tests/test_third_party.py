@@ -142,7 +142,6 @@ def test_2_enumeration_and_integer_join():
     ("B.offset=1.7", "Integer parameter, 1.7 is refused: not a whole number"),
     ("B.offset=3e10", "Integer parameter, 30000000000.0 is refused: not a whole number"
      if False else "outside the 32-bit range"),
-    ("B.offset=nan", "Integer parameter, nan is refused: not a whole number"),
     ("B.flag=0.5", "Boolean parameter, 0.5 is refused: give true or false"),
     ("B.flag=1", "Boolean parameter, 1 is refused: give true or false"),
     ("B.level=Warp", "Enumeration parameter, 'Warp' is refused: not an item"),
@@ -156,6 +155,16 @@ def test_3_a_parameter_takes_values_of_its_own_type_only(fmu, tmp_path, capsys, 
     code, _, err = run_cli(capsys, "run", path, "--set", setting, "--out", tmp_path / "o",
                            "--quiet")
     assert code == 2 and message in err and "block 'B'" in err, err
+
+
+def test_3_a_value_that_is_not_a_finite_number_is_refused_before_its_type_is_asked(
+        fmu, tmp_path, capsys):
+    path = tmp_path / "pair.toml"
+    save_toml(pair(fmu), path)
+    code, _, err = run_cli(capsys, "run", path, "--set", "B.offset=nan", "--out",
+                           tmp_path / "o", "--quiet")
+    assert code == 2 and err.strip() == ("formation-cosim: error: --set B.offset = nan "
+                                         "must be a finite number"), err
 
 
 def test_3_parameters_of_every_type_reach_the_fmu(fmu):
