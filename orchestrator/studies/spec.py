@@ -51,16 +51,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple, Union
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 import tomli_w
 
 from ..formation.metrics import T_SETTLE
 from ..formation.roles import formation_of
 from ..errors import NetworkError
-from ..networks.network import Network, split_ref
+from ..networks.network import Network, number, read_toml, split_ref
 
 __all__ = ["Factor", "Study", "Run", "StudyError", "load_study", "parse_grid",
            "parse_linspace", "parse_random", "controller_names", "expand", "apply",
@@ -245,9 +241,14 @@ def check_size(runs: int, where: str) -> None:
 
 
 def _number(value, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise StudyError(f"{where} = {value!r} is not a finite number")
-    return float(value)
+    """A number of a study file: ``networks.network.number``'s check, as a
+    ``StudyError``."""
+    try:
+        return number(value, where)
+    except StudyError:
+        raise
+    except NetworkError as exc:
+        raise StudyError(str(exc)) from None
 
 
 def _flatten_factors(table: dict, prefix: str = ""):
@@ -340,9 +341,7 @@ def _float(text: str, where: str) -> float:
         x = float(text)
     except ValueError:
         raise StudyError(f"{where}: {text.strip()!r} is not a number") from None
-    if not math.isfinite(x):
-        raise StudyError(f"{where}: {text.strip()!r} is not a finite number")
-    return x
+    return _number(x, where)
 
 
 def parse_grid(text: str) -> Factor:
@@ -420,13 +419,11 @@ def resolve_base(base: str, root: Optional[Path], where: str) -> str:
 def load_study(path: Path) -> Study:
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise StudyError(f"{path}: cannot read the study file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise StudyError(f"{path}: not a UTF-8 text file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise StudyError(f"{path}: malformed TOML: {exc}") from None
+        data = read_toml(path, "study file")
+    except StudyError:
+        raise
+    except NetworkError as exc:
+        raise StudyError(str(exc)) from None
     return Study.from_dict(data, str(path), path.parent)
 
 
@@ -436,8 +433,8 @@ def is_study_file(path: str) -> bool:
     if p.suffix.lower() != ".toml" or not p.is_file():
         return False
     try:
-        return "study" in tomllib.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return "study" in read_toml(p, "study file")
+    except NetworkError:      # the network's reader says why in one line
         return False
 
 
