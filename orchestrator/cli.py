@@ -180,11 +180,26 @@ def default_out_dir(net, args, root: Path = Path("results")) -> Path:
     raise NetworkError(f"{root / base}: 9999 earlier runs of this kind; pass --out")
 
 
+def _load(args):
+    """The network the command names, with ``--start`` (one FMU's start values) and
+    the options of ``_apply_options``."""
+    from .networks.single_fmu import is_fmu, parse_start
+    start = getattr(args, "start", None) or []
+    if start and not is_fmu(args.network):
+        raise NetworkError(f"--start {start[0]}: --start gives the start values of one "
+                           ".fmu; in a network use --set INSTANCE.PARAM=VALUE")
+    net = load_network(args.network, args.controller, stop=getattr(args, "stop", None))
+    for text in start:
+        name, value = parse_start(text, parse_value)
+        next(iter(net.blocks.values())).parameters[name] = value
+    return _apply_options(net, args)
+
+
 def cmd_run(args) -> int:
     from .running.job import OutputOptions, run_into
     from .running.master import RunOptions
     from .analysis.plots import FORMATION_FILE, formation_info, formation_json
-    net = _apply_options(load_network(args.network, args.controller), args)
+    net = _load(args)
     limits = dict(parse_limit(x) for x in args.limit or [])
     opts = RunOptions(backend=args.backend, fmu_dir=args.fmu_dir,
                       algebraic_loops=args.algebraic_loops,
@@ -239,8 +254,9 @@ def cmd_animate(args) -> int:
 
 def cmd_export_ssp(args) -> int:
     from .networks.ssp import export_ssp
-    net = _apply_options(load_network(args.network, args.controller), args)
-    out = export_ssp(net, Path(args.out), fmu_dir=args.fmu_dir, force=args.force)
+    net = _load(args)
+    out = export_ssp(net, Path(args.out), fmu_dir=args.fmu_dir, force=args.force,
+                     unpacked=args.unpacked)
     print(f"{net.name}: {len(net.blocks)} components, {len(net.connections)} connections "
           f"-> {out}")
     return 0
@@ -387,8 +403,12 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
                        help="set one parameter, e.g. j_ctrl.k1=0.05 (repeatable)")
         p.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
+        p.add_argument("--start", action="append", metavar="NAME=VALUE",
+                       help="a parameter's start value when NETWORK is one .fmu, typed "
+                            "as the variable, e.g. k=2 (repeatable; fmpy simulate's "
+                            "--start-values)")
 
-    r = sub.add_parser("run", help="run a network (a preset, a .toml or an .ssp)",
+    r = sub.add_parser("run", help="run a network (a preset, a .toml, an SSP) or one FMU",
                        description="Run a network. " + PRESETS_HELP + " Without --out, "
                        "each run gets a new folder results/NAME[-DIGEST][-N]/ (NAME: "
                        "network and controller; DIGEST: a short hash of the options that "
@@ -396,7 +416,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("network", metavar="NETWORK_OR_PRESET",
                    help="a preset (kinematic, disturbed, disturbed-as-printed, v6, dynamic, "
                         "dynamic-saturated, delayed-link, lossy-link, obstacles), a "
-                        "formation file, a network .toml or an .ssp")
+                        "formation file, a network .toml, an SSP system (an .ssp, a "
+                        "bare .ssd, a folder holding SystemStructure.ssd) or one .fmu "
+                        "(a network of one: its DefaultExperiment's stop and step unless "
+                        "--stop/--step say otherwise, in fmpy simulate's rules where it "
+                        "has none; every output recorded)")
     common(r)
     r.add_argument("--backend", choices=["fmu", "inprocess"], default="fmu",
                    help=BACKEND_HELP)
@@ -479,10 +503,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     x = sub.add_parser("export-ssp", help="write a network as an SSP 1.0 archive")
     x.add_argument("network", metavar="NETWORK_OR_PRESET",
-                   help="kinematic, disturbed, disturbed-as-printed, a .toml or an .ssp")
-    x.add_argument("out", metavar="OUT.ssp", help="the archive to write (the FMUs go inside)")
+                   help="a preset, a formation file, a .toml, an SSP system or an .fmu")
+    x.add_argument("out", metavar="OUT.ssp|DIR",
+                   help="the archive to write (the FMUs go inside), or with --unpacked "
+                        "the folder")
     common(x)
-    x.add_argument("--force", action="store_true", help="overwrite an existing file")
+    x.add_argument("--unpacked", action="store_true",
+                   help="write the SSP's files into the folder OUT (SystemStructure.ssd, "
+                        "resources/*.fmu) instead of an archive")
+    x.add_argument("--force", action="store_true",
+                   help="overwrite an existing file (write into a non-empty folder)")
     x.set_defaults(func=cmd_export_ssp)
 
     e = sub.add_parser("expand", help="write the network a formation file means (.toml or .ssp)")
@@ -500,14 +530,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("info", help="variables of an FMU, or wires and order of a network")
     i.add_argument("target", metavar="FMU_OR_NETWORK",
-                   help="an .fmu, a built-in block (Sbsmc ...), a preset, a .toml or an .ssp")
+                   help="an .fmu, a built-in block (Sbsmc ...), a preset, a .toml or an "
+                        "SSP system (.ssp, .ssd, a folder holding SystemStructure.ssd)")
     i.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
     i.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
                    help=LOOPS_HELP)
     i.set_defaults(func=cmd_info)
 
     v = sub.add_parser("validate", help="validate a network and its FMUs")
-    v.add_argument("network", metavar="NETWORK", help="a preset, a .toml or an .ssp")
+    v.add_argument("network", metavar="NETWORK",
+                   help="a preset, a .toml, an SSP system (.ssp, .ssd, a folder holding "
+                        "SystemStructure.ssd) or an .fmu")
     v.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
     v.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
                    help=LOOPS_HELP)

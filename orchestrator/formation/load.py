@@ -1,5 +1,6 @@
 """A network from what a user names on the command line: a preset, a formation file,
-a ``.toml`` network or an ``.ssp`` archive, with an optional controller for every
+a ``.toml`` network, an SSP system (an ``.ssp`` archive, a bare ``.ssd``, a folder
+holding ``SystemStructure.ssd``) or one ``.fmu`` (a network of one), with an optional controller for every
 follower (used by ``run``, ``export-ssp``, ``info``, ``validate`` and studies)."""
 from __future__ import annotations
 
@@ -13,14 +14,18 @@ from ..errors import NetworkError
 __all__ = ["load_network"]
 
 
-def load_network(arg: str, controller: Optional[str] = None):
-    """A preset, a formation file, a ``.toml`` network or an ``.ssp`` archive; with
-    ``controller`` (a key such as ``sbsmc`` or any block reference) for every follower."""
+def load_network(arg: str, controller: Optional[str] = None, *,
+                 stop: Optional[float] = None):
+    """A preset, a formation file, a ``.toml`` network, an SSP system or one FMU; with
+    ``controller`` (a key such as ``sbsmc`` or any block reference) for every follower.
+    ``stop`` is the stop time the user gives, on which an FMU's default step depends
+    (``networks.single_fmu.default_experiment``)."""
     # imported here, not at the top: the CLI imports this module at its start-up, and
     # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
     from ..networks.network import load_toml
-    from ..networks.ssp import load_ssp
+    from ..networks.single_fmu import fmu_network, is_fmu
+    from ..networks.ssp import SSD_NAME, load_system
     from .builder import CONTROLLERS, swap
     from .files import PRESET_FILES as PRESETS, is_formation_file, load_formation, load_preset
     from .roles import formation_of
@@ -38,11 +43,14 @@ def load_network(arg: str, controller: Optional[str] = None):
         net = load_formation(path, key and CONTROLLERS[key])
     elif path.suffix.lower() == ".toml":
         net = load_toml(path)
-    elif path.suffix.lower() == ".ssp":
-        net = load_ssp(path)
+    elif path.suffix.lower() in (".ssp", ".ssd") or path.is_dir():
+        net = load_system(path)
+    elif is_fmu(arg):
+        net = fmu_network(path, stop=stop)
     else:
         raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
-                           "file nor an .ssp archive")
+                           f"file, an .ssp archive, an .ssd, a folder holding {SSD_NAME} "
+                           "nor an .fmu")
     if ref is not None and (key is None or not (arg in PRESETS or is_formation_file(path))):
         form = formation_of(net)
         if form is None:

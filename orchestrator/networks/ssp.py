@@ -38,13 +38,14 @@ from pathlib import Path, PurePosixPath
 from typing import Dict, List, Optional, Tuple
 
 from ..errors import NetworkError, OutputExistsError
-from ..files.atomic import atomic_path
-from ..fmi.archive import (SSP_MEMBER_SEP, ArchiveReader, check_members, open_archive,
-                           outside_archive, split_member)
+from ..files.atomic import atomic_path, write_bytes
+from ..fmi.archive import (MAX_PARSED_BYTES, MAX_XML_BYTES, SSP_MEMBER_SEP, ArchiveReader,
+                           check_members, open_archive, outside_archive, parse_xml,
+                           split_member)
 from ..running.checks import check_network
 from .network import Experiment, Network, annotation_kind, annotation_names
 
-__all__ = ["export_ssp", "load_ssp", "fmpy_parameter_set", "NS", "SSP_MEMBER_SEP",
+__all__ = ["export_ssp", "load_ssp", "load_ssd", "load_system", "fmpy_parameter_set", "NS", "SSP_MEMBER_SEP",
            "split_member"]
 
 log = logging.getLogger(__name__)
@@ -85,30 +86,49 @@ def _num(x: float) -> str:
 
 # -- writing ---------------------------------------------------------------------------
 def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
-               force: bool = False) -> Path:
-    """Write ``net`` as an SSP archive at ``out``; return the path.
+               force: bool = False, unpacked: bool = False) -> Path:
+    """Write ``net`` as an SSP archive at ``out``; return the path. With ``unpacked``,
+    ``out`` is a folder that gets the archive's members as files
+    (``SystemStructure.ssd``, ``resources/*.fmu``): the form libcosim and other SSP
+    tools also read.
 
     The network gets the checks ``run`` makes (every FMU checked and instantiated
     once, names, types, causality, parameters, algebraic loops), so an archive that
-    would not run is never written. The file appears complete or not at all.
+    would not run is never written. Each file appears complete or not at all.
     """
     out = Path(out)
-    if out.suffix.lower() != ".ssp":
-        raise NetworkError(f"{out}: an SSP file must end in .ssp")
-    if out.is_dir():
-        raise NetworkError(f"{out}: is a folder; give the path of the .ssp file to write")
-    if out.exists() and not force:
-        raise OutputExistsError(f"{out}: the file exists; pass --force to overwrite it")
+    if unpacked:
+        if out.exists() and not out.is_dir():
+            raise NetworkError(f"{out}: is a file; --unpacked writes a folder")
+        if out.is_dir() and any(out.iterdir()) and not force:
+            raise OutputExistsError(f"{out}: the folder is not empty; pass --force to "
+                                    "write into it")
+    else:
+        if out.suffix.lower() != ".ssp":
+            raise NetworkError(f"{out}: an SSP file must end in .ssp (or give --unpacked "
+                               "to write a folder)")
+        if out.is_dir():
+            raise NetworkError(f"{out}: is a folder; give the path of the .ssp file to "
+                               "write, or --unpacked to write into the folder")
+        if out.exists() and not force:
+            raise OutputExistsError(f"{out}: the file exists; pass --force to overwrite it")
     with check_network(net, fmu_dir) as checked:
         paths, sched = checked.paths, checked.schedule
         members = _resource_names(paths)
         root = _ssd_tree(net, sched, members)
         xml = ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+        # one member per file, however many instances and spellings of it
+        files = {members[n]: paths[n] for n in paths}
+        if unpacked:
+            for member in sorted(files):
+                target = out / member
+                target.parent.mkdir(parents=True, exist_ok=True)
+                write_bytes(target, Path(files[member]).read_bytes())
+            write_bytes(out / SSD_NAME, xml)      # last: the folder is whole once it is there
+            return out
         out.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(out) as tmp, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             z.writestr(SSD_NAME, xml)
-            # one member per file, however many instances and spellings of it
-            files = {members[n]: paths[n] for n in paths}
             for member in sorted(files):
                 z.write(files[member], member, compress_type=zipfile.ZIP_STORED)
     return out
@@ -243,6 +263,102 @@ def _float(text: str, where: str) -> float:
         raise NetworkError(f"{where}: {text!r} is not a number") from None
 
 
+class _InArchive:
+    """The files an ``.ssp`` archive's SSD names: members of the archive, each read
+    and parsed once (``ArchiveReader``); a component's FMU stays inside the archive
+    (``"net.ssp!resources/X.fmu"``) until a run extracts it."""
+
+    def __init__(self, path: Path, z: zipfile.ZipFile) -> None:
+        self.path, self.where = path, f"{path}!{SSD_NAME}"
+        self.reader, self.members = ArchiveReader(z, path), set(z.namelist())
+        self.base = path.resolve().parent
+
+    def ssd(self) -> ET.Element:
+        return self.reader.xml(SSD_NAME, str(self.path))
+
+    def xml(self, source: str, where: str) -> Tuple[ET.Element, str]:
+        member = _check_member_name(source, where)
+        return self.reader.xml(member, where), f"{self.path}!{member}"
+
+    def fmu(self, source: str, where: str) -> str:
+        member = _check_member_name(source, where)
+        if member not in self.members:
+            raise NetworkError(f"{where}: source {member!r} is not in the archive")
+        return f"{self.path}{SSP_MEMBER_SEP}{member}"
+
+
+class _InFolder:
+    """The files a bare ``.ssd`` names (an unpacked SSP is one in its folder): paths
+    relative to the SSD's folder, as libcosim reads them, ``../`` included (the SSD is
+    the user's own file, as a network ``.toml`` is). Each XML file is read once, with
+    the archive's bounds on its size and on the bytes parsed in all."""
+
+    def __init__(self, ssd: Path) -> None:
+        self.path, self.where = ssd, str(ssd)
+        self.base = ssd.resolve().parent
+        self.budget = MAX_PARSED_BYTES
+        self._xml: Dict[Path, ET.Element] = {}
+
+    def _file(self, source: str, where: str) -> Path:
+        path = Path(source.replace("\\", "/"))
+        if path.is_absolute() or ":" in source.split("/", 1)[0] or "\0" in source:
+            raise NetworkError(f"{where}: {source!r} is not a path relative to the SSD's "
+                               "folder")
+        path = self.base / path
+        if not path.is_file():
+            raise NetworkError(f"{where}: {source!r}: no such file (resolved as {path})")
+        return path
+
+    def ssd(self) -> ET.Element:
+        return self._parse(self.path, str(self.path))
+
+    def xml(self, source: str, where: str) -> Tuple[ET.Element, str]:
+        path = self._file(source, where)
+        return self._parse(path, where), str(path)
+
+    def _parse(self, path: Path, where: str) -> ET.Element:
+        key = path.resolve()
+        if key not in self._xml:
+            try:
+                size = path.stat().st_size
+                if size > min(MAX_XML_BYTES, self.budget):
+                    raise NetworkError(f"{where}: {path} is {size} bytes of XML, over the "
+                                       f"limit of what one system reads; refusing it")
+                data = path.read_bytes()
+            except OSError as exc:
+                raise NetworkError(f"{where}: cannot read {path} "
+                                   f"({exc.strerror or exc})") from None
+            self.budget -= len(data)
+            self._xml[key] = parse_xml(data, str(path))
+        return self._xml[key]
+
+    def fmu(self, source: str, where: str) -> str:
+        return str(self._file(source, where))
+
+
+def load_system(path: Path) -> Network:
+    """An SSP system in any of its forms: an ``.ssp`` archive, a bare ``.ssd`` (its
+    files relative to it) or a folder holding ``SystemStructure.ssd`` (an unpacked
+    SSP)."""
+    path = Path(path)
+    if path.is_dir():
+        if not (path / SSD_NAME).is_file():
+            raise NetworkError(f"{path}: a folder without {SSD_NAME}, so not an unpacked "
+                               "SSP")
+        return load_ssd(path / SSD_NAME)
+    if path.suffix.lower() == ".ssd":
+        return load_ssd(path)
+    return load_ssp(path)
+
+
+def load_ssd(path: Path) -> Network:
+    """Read a bare SSD into a network whose FMUs are the files it names."""
+    path = Path(path)
+    if not path.is_file():
+        raise NetworkError(f"{path}: no such SSD file")
+    return _load_ssd(_InFolder(path))
+
+
 def load_ssp(path: Path) -> Network:
     """Read an SSP archive into a network whose blocks point into the archive."""
     path = Path(path)
@@ -251,20 +367,20 @@ def load_ssp(path: Path) -> Network:
     with open_archive(path) as z:
         # we never unpack the whole archive, but refuse one that would be unsafe to
         check_members(z, path)
-        reader = ArchiveReader(z, path)
-        return _load_ssd(path, reader, set(z.namelist()))
+        return _load_ssd(_InArchive(path, z))
 
 
-def _load_ssd(path: Path, reader: ArchiveReader, members) -> Network:
-    where = f"{path}!{SSD_NAME}"
-    root = reader.xml(SSD_NAME, str(path))
+def _load_ssd(files) -> Network:
+    path, where = files.path, files.where
+    root = files.ssd()
     if root.tag != _q("ssd:SystemStructureDescription"):
         raise NetworkError(f"{where}: the root element is <{_local(root.tag)}>, not an SSP 1.0 "
                            "<ssd:SystemStructureDescription>")
     system = root.find("ssd:System", NS)
     if system is None:
         raise NetworkError(f"{where}: no <ssd:System>")
-    net = Network(name=root.get("name") or system.get("name") or path.stem)
+    stem = path.resolve().parent.name if path.name == SSD_NAME else path.stem
+    net = Network(name=root.get("name") or system.get("name") or stem)
     elements = system.find("ssd:Elements", NS)
     if elements is None or not len(elements):
         raise NetworkError(f"{where}: the system has no components")
@@ -280,11 +396,9 @@ def _load_ssd(path: Path, reader: ArchiveReader, members) -> Network:
         if typ != FMU_TYPE:
             raise NetworkError(f"{cwhere}: type {typ!r} is not supported; only FMUs "
                                f"({FMU_TYPE})")
-        source = _check_member_name(attribute(el, "source", cwhere), cwhere)
-        if source not in members:
-            raise NetworkError(f"{cwhere}: source {source!r} is not in the archive")
-        params = _parameters(el, name, cwhere, path, reader)
-        net.add(name, f"{path}{SSP_MEMBER_SEP}{source}", **params)
+        fmu = files.fmu(attribute(el, "source", cwhere), cwhere)
+        params = _parameters(el, name, cwhere, files)
+        net.add(name, fmu, **params)
         declared[name] = {c.get("name"): c.get("kind")
                           for c in el.findall("ssd:Connectors/ssd:Connector", NS)}
     for n, c in enumerate(system.findall("ssd:Connections/ssd:Connection", NS), 1):
@@ -314,21 +428,19 @@ def _load_ssd(path: Path, reader: ArchiveReader, members) -> Network:
     net.experiment = _experiment(root, where)
     net.check_structure()
     net.source = path
-    net.base = path.resolve().parent
+    net.base = files.base
     return net
 
 
-def _parameters(el: ET.Element, comp: str, where: str, archive: Path,
-                reader: ArchiveReader) -> Dict[str, object]:
+def _parameters(el: ET.Element, comp: str, where: str, files) -> Dict[str, object]:
     out: Dict[str, object] = {}
     for b in el.findall("ssd:ParameterBindings/ssd:ParameterBinding", NS):
         sets = b.findall("ssd:ParameterValues/ssv:ParameterSet", NS)
         source = b.get("source")
         if source is not None:
-            member = _check_member_name(source, where)
-            s = reader.xml(member, where)
+            s, shown = files.xml(source, where)
             if s.tag != _q("ssv:ParameterSet"):
-                raise NetworkError(f"{archive}!{member}: not an ssv:ParameterSet")
+                raise NetworkError(f"{shown}: not an ssv:ParameterSet")
             sets.append(s)
         prefix = b.get("prefix", "")
         for s in sets:
