@@ -300,7 +300,10 @@ def test_check_refuses_what_this_master_does_not_run_in_one_line(fmu3_paths, tmp
         cache.close()
     text = str(exc.value)
     assert message in text and "\n" not in text, text
-    code, _, err = run_cli(capsys, "info", bad)
+    # info shows it, marked with what run says (issue 25, case 8); run refuses it
+    code, out, err = run_cli(capsys, "info", bad)
+    assert code == 0 and f"run refuses it: {text}" in out, err
+    code, _, err = run_cli(capsys, "run", bad, "--quiet", "--out", tmp_path / "o")
     assert code != 0 and message in err
 
 
@@ -394,7 +397,7 @@ def test_other_fmi_versions_and_an_fmi2_layout_claiming_3_are_refused_in_one_lin
         fmu_paths, tmp_path, capsys, version, message):
     bad = _rewrite(fmu_paths["WmrPlant"], tmp_path / "Claims.fmu",
                    lambda t: t.replace('fmiVersion="2.0"', f'fmiVersion="{version}"'))
-    code, _, err = run_cli(capsys, "info", bad)
+    code, _, err = run_cli(capsys, "validate", bad)
     assert code == 2 and message in err and err.count("\n") == 1, err
 
 

@@ -73,14 +73,15 @@ def _instance_name(md, path: Path) -> str:
 def fmu_network(path: Path, stop: Optional[float] = None,
                 start_values: Optional[Dict[str, object]] = None) -> Network:
     """The network of the one FMU at ``path``: see the module's docstring."""
-    from fmpy import read_model_description
+    from ..fmi.units import FmuCache
     path = Path(path)
     if not path.is_file():
         raise NetworkError(f"{path}: no such FMU file")
+    cache = FmuCache()
     try:
-        md = read_model_description(str(path), validate=False)
-    except Exception as exc:  # noqa: BLE001 - fmpy raises many kinds on a bad archive
-        raise NetworkError(f"{path}: not a readable FMU ({exc})") from None
+        md = cache.model_description(path)    # the master's checks, its refusals
+    finally:
+        cache.close()
     name = _instance_name(md, path)
     net = Network(name=path.stem, experiment=default_experiment(md, stop))
     net.add(name, str(path.resolve()), **dict(start_values or {}))

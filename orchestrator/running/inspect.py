@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import List, Optional, Tuple
 
+from ..errors import NetworkError
 from ..fmi.units import FmuCache, interface_of, resolve_fmu
 from ..fmi.check import PLATFORM, PLATFORM3
 from ..networks.network import Network
@@ -37,19 +38,29 @@ def variable_table(variables) -> List[str]:
 
 
 def fmu_info_lines(target: str, fmu_dir: Optional[Path]) -> List[str]:
+    """What ``info`` prints of one FMU: every variable fmpy's ``info`` shows, whether
+    or not this master runs it; what ``run`` would refuse is marked with the master's
+    own words (``info`` shows, the master decides)."""
     cache = FmuCache()
     try:
         path = resolve_fmu(target, fmu_dir=fmu_dir, where=target, cache=cache)
-        md = cache.model_description(path, target)
-        itf = interface_of(target, fmu_dir, cache, target, "fmu")
+        refusal = None
+        try:
+            md = cache.model_description(path, target)
+            itf = interface_of(target, fmu_dir, cache, target, "fmu")
+        except NetworkError as exc:
+            md, itf, refusal = _unchecked_model_description(path, exc), None, str(exc)
     finally:
         cache.close()
-    lines = [f"{target}: {itf.description}", "",
+    cs, me = md.coSimulation, md.modelExchange
+    kinds = [k for k, x in (("Co-Simulation", cs), ("Model Exchange", me)) if x is not None]
+    ident = (cs or me).modelIdentifier if (cs or me) is not None else "-"
+    lines = [f"{target}: {itf.description if itf else (md.description or md.modelName)}",
+             "",
              f"  FMI version       {md.fmiVersion}",
-             f"  FMI type          Co-Simulation"
-             + (", Model Exchange" if md.modelExchange is not None else ""),
+             f"  FMI type          {', '.join(kinds) or '-'}",
              f"  Model name        {md.modelName}",
-             f"  Model identifier  {md.coSimulation.modelIdentifier}",
+             f"  Model identifier  {ident}",
              f"  GUID              {md.guid}",
              f"  Platform checked  {PLATFORM3 if md.fmiVersion.startswith('3') else PLATFORM}",
              f"  Generation tool   {md.generationTool or '-'}",
@@ -58,6 +69,10 @@ def fmu_info_lines(target: str, fmu_dir: Optional[Path]) -> List[str]:
     if de is not None:
         lines.append(f"  Default experiment  start {de.startTime}, stop {de.stopTime}, "
                      f"step {de.stepSize}")
+    if refusal is not None:
+        lines += ["", f"run refuses it: {refusal}", "", "Variables (as fmpy reads them):"]
+        return lines + variable_table([_Shown(v) for v in md.modelVariables])
+    lines.append("  run               runs it")
     lines += ["", "Variables:"] + variable_table(itf.variables)
     enums = [v for v in itf.variables if v.items]
     for v in enums:
@@ -68,6 +83,27 @@ def fmu_info_lines(target: str, fmu_dir: Optional[Path]) -> List[str]:
     return lines
 
 
+class _Shown:
+    """One of fmpy's model variables in the fields ``variable_table`` shows."""
+
+    def __init__(self, v) -> None:
+        self.name, self.type, self.fmi_type = v.name, v.type, None
+        self.declared_type = v.declaredType.name if v.declaredType is not None else None
+        self.causality, self.variability = v.causality, v.variability
+        self.start, self.unit = v.start, v.unit or ""
+        self.description = v.description or ""
+
+
+def _unchecked_model_description(path: Path, refusal: NetworkError):
+    """fmpy's reading of an FMU the master refuses, for ``info`` to show; one that
+    fmpy cannot read either is refused with the master's reason."""
+    from fmpy import read_model_description
+    try:
+        return read_model_description(str(path), validate=False)
+    except Exception:  # noqa: BLE001 - fmpy raises many kinds on a bad archive
+        raise refusal from None
+
+
 def network_info_lines(net: Network, fmu_dir: Optional[Path],
                        algebraic_loops: str = "refuse") -> List[str]:
     cache = FmuCache()
@@ -75,7 +111,14 @@ def network_info_lines(net: Network, fmu_dir: Optional[Path],
         itfs = interfaces_of(net, fmu_dir=fmu_dir, cache=cache)
     finally:
         cache.close()
-    p = plan(net, itfs, algebraic_loops)
+    refusal = None
+    try:
+        p = plan(net, itfs, algebraic_loops)
+    except NetworkError as exc:
+        if algebraic_loops == "iterate":
+            raise
+        # info shows the loops; run refuses them, in these words
+        p, refusal = plan(net, itfs, "iterate"), str(exc)
     e = net.experiment
     lines = [f"{net.name}: {len(net.blocks)} blocks, {len(net.connections)} wires, "
              f"t = {e.start}..{e.stop} s, step {e.step} s ({e.steps()} steps)"]
@@ -88,6 +131,12 @@ def network_info_lines(net: Network, fmu_dir: Optional[Path],
         typ = src.type if src.type == dst.type else f"{src.type} -> {dst.type}"
         lines.append(f"  {si}.{sv} -> {di}.{dv}  ({typ})")
     lines.append(f"feed-through order: {p.describe()}")
+    for lp in p.loops:
+        lines.append(f"algebraic loop of {', '.join(lp.units)}: {lp.wires}")
+    if refusal is not None:
+        lines.append(f"run refuses it: {refusal}")
+    elif p.loops:
+        lines.append("run iterates each loop to a fixed point at every step")
     lines.append("schedule of one time point:")
     lines += [f"  {x}" for x in p.order_lines()]
     if p.string_columns:
