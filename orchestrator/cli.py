@@ -202,8 +202,10 @@ def cmd_run(args) -> int:
     net = _load(args)
     limits = dict(parse_limit(x) for x in args.limit or [])
     opts = RunOptions(backend=args.backend, fmu_dir=args.fmu_dir,
-                      algebraic_loops=args.algebraic_loops,
-                      step_timeout=args.step_timeout, stepping=args.stepping,
+                      algebraic_loops=net.run_choice("algebraic_loops",
+                                                     args.algebraic_loops, "refuse"),
+                      step_timeout=args.step_timeout,
+                      stepping=net.run_choice("stepping", args.stepping, "zero-delay"),
                       limits=limits, on_limit=args.on_limit, isolate=args.isolate)
     opts.check()
     output = OutputOptions(variables=args.output_variables or [],
@@ -255,6 +257,8 @@ def cmd_animate(args) -> int:
 def cmd_export_ssp(args) -> int:
     from .networks.ssp import export_ssp
     net = _load(args)
+    net.algebraic_loops = net.run_choice("algebraic_loops", args.algebraic_loops, None)
+    net.stepping = net.run_choice("stepping", args.stepping, None)
     out = export_ssp(net, Path(args.out), fmu_dir=args.fmu_dir, force=args.force,
                      unpacked=args.unpacked)
     print(f"{net.name}: {len(net.blocks)} components, {len(net.connections)} connections "
@@ -277,7 +281,9 @@ def cmd_info(args) -> int:
     if target.lower().endswith(".fmu") or registry.is_block_ref(target):
         lines = fmu_info_lines(target, args.fmu_dir)
     else:
-        lines = network_info_lines(load_network(target), args.fmu_dir, args.algebraic_loops)
+        net = load_network(target)
+        lines = network_info_lines(net, args.fmu_dir, net.run_choice(
+            "algebraic_loops", args.algebraic_loops, "refuse"))
     print("\n".join(lines))
     return 0
 
@@ -285,7 +291,8 @@ def cmd_info(args) -> int:
 def cmd_validate(args) -> int:
     from .running.inspect import validate
     net = load_network(args.network)
-    warnings, line = validate(net, args.fmu_dir, args.algebraic_loops)
+    warnings, line = validate(net, args.fmu_dir, net.run_choice(
+        "algebraic_loops", args.algebraic_loops, "refuse"))
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     print(f"{args.network}: {line}")
@@ -322,7 +329,23 @@ PRESETS_HELP = ("Presets: kinematic (the paper's wedge of four robots on an eigh
 BACKEND_HELP = ("fmu (default): every block as an FMU through fmpy; inprocess: the same "
                 "blocks as plain Python objects, no FMI (the cross-check, and faster)")
 LOOPS_HELP = ("what to do with an algebraic loop (a cycle of feed-through outputs): "
-              "refuse it (default) or iterate it to a fixed point at each step")
+              "refuse it or iterate it to a fixed point at each step (default: what the "
+              "network's file says, else refuse)")
+STEPPING_HELP = ("zero-delay: every unit's outputs at t_k in feed-through order, no delay "
+                 "(docs/math.md, discrete-time semantics). jacobi: step all, then "
+                 "transfer values, as libcosim does; jacobi-zero-start: as fmpy's "
+                 "simulate_ssp does (inputs 0.0 in the first step). Default: what the "
+                 "network's file says (an SSD exported with --stepping, an OSP structure's "
+                 "fixedStep algorithm: jacobi), else zero-delay")
+
+
+def run_choices(p, said: str = "") -> None:
+    """``--algebraic-loops`` and ``--stepping``, whose defaults are the network's own
+    (``Network.run_choice``)."""
+    p.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
+                   help=said + LOOPS_HELP)
+    p.add_argument("--stepping", choices=["zero-delay", "jacobi", "jacobi-zero-start"],
+                   default=None, help=said + STEPPING_HELP)
 FMU_DIR_HELP = "folder of built FMUs (default: build them into fmus/build)"
 
 
@@ -430,15 +453,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true",
                    help="write into a non-empty --out folder, replacing its results")
     r.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    r.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
-                   help=LOOPS_HELP)
-    r.add_argument("--stepping", choices=["zero-delay", "jacobi", "jacobi-zero-start"],
-                   default="zero-delay",
-                   help="zero-delay (default): every unit's outputs at t_k in feed-through "
-                        "order, no delay (docs/math.md, discrete-time semantics). jacobi: "
-                        "step all, then transfer values, as libcosim does; "
-                        "jacobi-zero-start: as fmpy's simulate_ssp does (inputs 0.0 in the "
-                        "first step). For comparisons")
+    run_choices(r)
     r.add_argument("--limit", action="append", metavar="INSTANCE.OUTPUT=BOUND",
                    help="stop (or flag) when |output| exceeds BOUND, e.g. j_ctrl.e_L=2 "
                         "(repeatable; each follower's e_L is bound by 10 m by default)")
@@ -508,6 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the archive to write (the FMUs go inside), or with --unpacked "
                         "the folder")
     common(x)
+    run_choices(x, "recorded in the SSD's annotation, which run reads back: ")
     x.add_argument("--unpacked", action="store_true",
                    help="write the SSP's files into the folder OUT (SystemStructure.ssd, "
                         "resources/*.fmu) instead of an archive")
@@ -533,7 +549,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="an .fmu, a built-in block (Sbsmc ...), a preset, a .toml or an "
                         "SSP system (.ssp, .ssd, a folder holding SystemStructure.ssd)")
     i.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
-    i.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
+    i.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
                    help=LOOPS_HELP)
     i.set_defaults(func=cmd_info)
 
@@ -542,7 +558,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a preset, a .toml, an SSP system (.ssp, .ssd, a folder holding "
                         "SystemStructure.ssd) or an .fmu")
     v.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
-    v.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
+    v.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
                    help=LOOPS_HELP)
     v.set_defaults(func=cmd_validate)
 

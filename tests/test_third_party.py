@@ -455,11 +455,12 @@ def test_9_the_ssd_of_fmus_of_every_type_is_valid_ssp_1_0(fmu, tmp_path):
     read_ssd(str(ssp), validate=True)
     with zipfile.ZipFile(ssp) as z:
         ssd = z.read("SystemStructure.ssd").decode()
-    assert '<ssc:Enumeration name="Mode"' in ssd and '<ssc:Item name="Fast" value="3"' in ssd
-    assert '<ssv:Enumeration value="Fast"' in ssd and '<ssv:String value="A"' in ssd
+    # an Enumeration as Integer, which libcosim and fmpy read (issue 25, case 5)
+    assert "ssc:Enumeration" not in ssd and "ssv:Enumeration" not in ssd
+    assert '<ssv:Integer value="3"' in ssd and '<ssv:String value="A"' in ssd
     back = load_ssp(ssp)
     assert back.blocks["A"].parameters == {"gain": 0.5, "offset": 3, "flag": True,
-                                           "label": "A", "level": "Fast"}
+                                           "label": "A", "level": 3}
     assert same_bits(simulate(back).rows, simulate(pair(fmu)).rows)
 
 

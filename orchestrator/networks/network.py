@@ -214,6 +214,16 @@ class Network:
     name: str = "network"
     #: the folder relative FMU paths are resolved against (the network file's)
     base: Optional[Path] = None
+    #: how the network's file says it is meant to be run (an SSD's annotation, an OSP
+    #: structure's algorithm): a stepping strategy and what to do with algebraic loops,
+    #: None for the run's defaults; the command line's options override them
+    stepping: Optional[str] = None
+    algebraic_loops: Optional[str] = None
+
+    def run_choice(self, key: str, given: Optional[str], default: str) -> str:
+        """``given`` (a command-line option) if any, else the network's own
+        ``stepping`` or ``algebraic_loops``, else ``default``."""
+        return given or getattr(self, key) or default
 
     def add(self, name: str, fmu: str, **parameters) -> BlockSpec:
         if not isinstance(name, str) or not _NAME.fullmatch(name):
@@ -256,7 +266,8 @@ class Network:
             blocks={k: BlockSpec(b.name, b.fmu, dict(b.parameters))
                     for k, b in self.blocks.items()},
             connections=list(self.connections), experiment=Experiment(**vars(self.experiment)),
-            annotations=copy.deepcopy(self.annotations), name=self.name, base=self.base)
+            annotations=copy.deepcopy(self.annotations), name=self.name, base=self.base,
+            stepping=self.stepping, algebraic_loops=self.algebraic_loops)
 
     # -- TOML ------------------------------------------------------------------------
     def to_dict(self) -> dict:

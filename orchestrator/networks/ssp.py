@@ -59,9 +59,16 @@ NS = {
 OSP_TYPE = "com.opensimulationplatform"
 FMU_TYPE = "application/x-fmu-sharedlibrary"
 SSD_NAME = "SystemStructure.ssd"
+#: the one parameter set of a system we write, as libcosim's own files name it: a host
+#: that applies a set chosen by name applies every component's values
+PARAMETER_SET = "initialValues"
+#: how the network is meant to be run (``--stepping``, ``--algebraic-loops``), in an
+#: annotation of ssd:DefaultExperiment that other tools ignore
+RUN_TYPE = "org.formation-cosim.run"
+RUN_NS = {**NS, "fc": "urn:formation-cosim:ssp:1"}
 _TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
-for _prefix, _uri in NS.items():
+for _prefix, _uri in RUN_NS.items():
     ET.register_namespace(_prefix, _uri)
 
 
@@ -112,7 +119,7 @@ def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
                                "write, or --unpacked to write into the folder")
         if out.exists() and not force:
             raise OutputExistsError(f"{out}: the file exists; pass --force to overwrite it")
-    with check_network(net, fmu_dir) as checked:
+    with check_network(net, fmu_dir, net.algebraic_loops or "refuse") as checked:
         paths, sched = checked.paths, checked.schedule
         members = _resource_names(paths)
         root = _ssd_tree(net, sched, members)
@@ -153,13 +160,11 @@ def _resource_names(paths: Dict[str, Path]) -> Dict[str, str]:
     return out
 
 
-def _connector_type(parent: ET.Element, var, enums: Dict[str, tuple]) -> None:
-    if var.type == "Enumeration":
-        name = var.declared_type or f"{var.name}_items"
-        enums.setdefault(name, var.items)
-        ET.SubElement(parent, _q("ssc:Enumeration"), {"name": name})
-    else:
-        ET.SubElement(parent, _q(f"ssc:{var.type}"))
+def _connector_type(parent: ET.Element, var) -> None:
+    """``ssc:Real``, ``ssc:Integer``, ``ssc:Boolean`` or ``ssc:String``; an
+    Enumeration as ``ssc:Integer`` (its value), which libcosim and fmpy take (libcosim
+    aborts on ``ssc:Enumeration``)."""
+    ET.SubElement(parent, _q(f"ssc:{'Integer' if var.type == 'Enumeration' else var.type}"))
 
 
 def _parameter_value(p: ET.Element, var, value) -> None:
@@ -167,44 +172,54 @@ def _parameter_value(p: ET.Element, var, value) -> None:
         ET.SubElement(p, _q("ssv:Real"), {"value": _num(value)})
     elif var.type == "Boolean":
         ET.SubElement(p, _q("ssv:Boolean"), {"value": "true" if value else "false"})
-    elif var.type == "Integer":
+    elif var.type in ("Integer", "Enumeration"):       # an Enumeration by its value
         ET.SubElement(p, _q("ssv:Integer"), {"value": str(int(value))})
-    elif var.type == "Enumeration":
-        item = next((n for n, k in var.items if k == value), str(value))
-        ET.SubElement(p, _q("ssv:Enumeration"), {"value": item})
     else:
         ET.SubElement(p, _q("ssv:String"), {"value": str(value)})
 
 
+def _connectors(name: str, itf, wired: set) -> List[tuple]:
+    """``(variable, kind)`` of the connectors a component declares: the wired inputs
+    and the outputs, less the unwired String outputs (fmpy cannot read a String
+    connector; a wired one stays)."""
+    conns = [(itf.inputs[v], "input") for v in itf.inputs if f"{name}.{v}" in wired]
+    conns += [(itf.outputs[v], "output") for v in itf.outputs
+              if itf.outputs[v].type != "String" or f"{name}.{v}" in wired]
+    return conns
+
+
 def _ssd_tree(net: Network, sched, members) -> ET.Element:
-    wired_inputs = {c.dst for c in net.connections}
-    enums: Dict[str, tuple] = {}
+    wired = {c.dst for c in net.connections} | {c.src for c in net.connections}
     root = ET.Element(_q("ssd:SystemStructureDescription"),
                       {"name": net.name, "version": "1.0"})
     system = ET.SubElement(root, _q("ssd:System"), {"name": net.name})
     elements = ET.SubElement(system, _q("ssd:Elements"))
+    left_out = []
     for name, b in net.blocks.items():
         comp = ET.SubElement(elements, _q("ssd:Component"),
                              {"name": name, "type": FMU_TYPE, "source": members[name]})
         itf = sched.interfaces[name]
-        conns = [(itf.inputs[v], "input") for v in itf.inputs
-                 if f"{name}.{v}" in wired_inputs]
-        conns += [(itf.outputs[v], "output") for v in itf.outputs]
+        conns = _connectors(name, itf, wired)
+        left_out += [f"{name}.{v}" for v in itf.outputs
+                     if (itf.outputs[v], "output") not in conns]
         if conns:
             cs = ET.SubElement(comp, _q("ssd:Connectors"))
             for var, kind in conns:
                 c = ET.SubElement(cs, _q("ssd:Connector"), {"name": var.name, "kind": kind})
-                _connector_type(c, var, enums)
+                _connector_type(c, var)
         if b.parameters:
             binds = ET.SubElement(comp, _q("ssd:ParameterBindings"))
             bind = ET.SubElement(binds, _q("ssd:ParameterBinding"))
             values = ET.SubElement(bind, _q("ssd:ParameterValues"))
             pset = ET.SubElement(values, _q("ssv:ParameterSet"),
-                                 {"version": "1.0", "name": f"{name}_parameters"})
+                                 {"version": "1.0", "name": PARAMETER_SET})
             params = ET.SubElement(pset, _q("ssv:Parameters"))
             for pname, value in sched.parameters[name].items():
                 p = ET.SubElement(params, _q("ssv:Parameter"), {"name": pname})
                 _parameter_value(p, itf.parameters[pname], value)
+    if left_out:
+        log.warning("%s: unwired String outputs are not SSP connectors (fmpy's "
+                    "simulate_ssp cannot read them): %s", net.name, ", ".join(left_out))
     if net.connections:
         cons = ET.SubElement(system, _q("ssd:Connections"))
         for c in net.connections:
@@ -220,19 +235,18 @@ def _ssd_tree(net: Network, sched, members) -> ET.Element:
             ns = _annotation_ns(kind)
             ann = ET.SubElement(anns, _q("ssc:Annotation"), {"type": kind.ssp_type})
             kind.to_ssp(ann, value, lambda tag: _q(tag, ns))
-    if enums:
-        defs = ET.SubElement(root, _q("ssd:Enumerations"))
-        for ename, items in enums.items():
-            en = ET.SubElement(defs, _q("ssc:Enumeration"), {"name": ename})
-            for iname, value in items:
-                ET.SubElement(en, _q("ssc:Item"), {"name": iname, "value": str(value)})
     e = net.experiment
     exp = ET.SubElement(root, _q("ssd:DefaultExperiment"),
                         {"startTime": _num(e.start), "stopTime": _num(e.stop)})
-    ann = ET.SubElement(ET.SubElement(exp, _q("ssd:Annotations")), _q("ssc:Annotation"),
-                        {"type": OSP_TYPE})
+    anns = ET.SubElement(exp, _q("ssd:Annotations"))
+    ann = ET.SubElement(anns, _q("ssc:Annotation"), {"type": OSP_TYPE})
     ET.SubElement(ET.SubElement(ann, _q("osp:Algorithm")), _q("osp:FixedStepAlgorithm"),
                   {"baseStepSize": _num(e.step)})
+    run = {k: v for k, v in (("stepping", net.stepping),
+                             ("algebraicLoops", net.algebraic_loops)) if v}
+    if run:
+        ann = ET.SubElement(anns, _q("ssc:Annotation"), {"type": RUN_TYPE})
+        ET.SubElement(ann, _q("fc:Run", RUN_NS), run)
     return root
 
 
@@ -426,6 +440,7 @@ def _load_ssd(files) -> Network:
         net.connect(*ends)
     net.annotations = _annotations(system, where)
     net.experiment = _experiment(root, where)
+    net.stepping, net.algebraic_loops = _run_annotation(root, where)
     net.check_structure()
     net.source = path
     net.base = files.base
@@ -490,6 +505,25 @@ def _annotations(system: ET.Element, where: str) -> Dict[str, object]:
     return out
 
 
+def _run_annotation(root: ET.Element, where: str) -> Tuple[Optional[str], Optional[str]]:
+    """``(stepping, algebraic_loops)`` of our run annotation (``export-ssp --stepping
+    ... --algebraic-loops ...``), None where it says nothing."""
+    from ..running.master import STEPPINGS
+    found = [None, None]
+    for ann in root.findall("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation", NS):
+        run = ann.find("fc:Run", RUN_NS) if ann.get("type") == RUN_TYPE else None
+        if run is None:
+            continue
+        for k, (key, allowed) in enumerate((("stepping", STEPPINGS),
+                                            ("algebraicLoops", ("refuse", "iterate")))):
+            value = run.get(key)
+            if value is not None and value not in allowed:
+                raise NetworkError(f"{where}: annotation {RUN_TYPE}: {key}={value!r}; use "
+                                   f"{' or '.join(allowed)}")
+            found[k] = value or found[k]
+    return found[0], found[1]
+
+
 def _experiment(root: ET.Element, where: str) -> Experiment:
     e = Experiment()
     de = root.find("ssd:DefaultExperiment", NS)
@@ -528,11 +562,20 @@ class _DotName(str):
 
 def fmpy_parameter_set(net: Network):
     """The parameters of ``net`` as the one set fmpy's ``simulate_ssp`` applies, with
-    names ``component.parameter``."""
+    names ``component.parameter``; ``net`` as read from an SSP we wrote (Enumerations
+    by their value). fmpy 0.3.32 sets no String variable ("Unsupported type:
+    String"): String parameters are left out, with one line saying so."""
     from fmpy.ssp.ssd import Parameter, ParameterSet
-    pset = ParameterSet(name="formation-cosim")
+    pset = ParameterSet(name=PARAMETER_SET)
+    strings = [f"{n}.{p}" for n, b in net.blocks.items() for p, v in b.parameters.items()
+               if isinstance(v, str)]
+    if strings:
+        log.warning("fmpy's simulate_ssp sets no String parameter; left at their start "
+                    "values: %s", ", ".join(strings))
     for name, b in net.blocks.items():
         for pname, value in b.parameters.items():
+            if f"{name}.{pname}" in strings:
+                continue
             p = Parameter(name=_DotName(f"{name}.{pname}"))
             p.type = ("Boolean" if isinstance(value, bool) else "Integer"
                       if isinstance(value, int) else "String" if isinstance(value, str)
