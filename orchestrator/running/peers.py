@@ -41,8 +41,8 @@ def run_libcosim(ssp: Path, stop: float, initial: bool = False
     rows ``k = 1..N`` (``initial``: ``k = 0..N``, libcosim's initial state first) with
     ``time`` first. The step is the SSP's ``osp:FixedStepAlgorithm``."""
     from libcosimpy.CosimExecution import CosimExecution
-    from ..networks.ssp import load_ssp
-    net = load_ssp(ssp)
+    from ..networks.ssp import load_system
+    net = load_system(ssp)             # an .ssp, a bare .ssd or an unpacked folder
     n_steps = int(round((stop - net.experiment.start) / net.experiment.step))
     _quiet_libcosim()
     started = time.perf_counter()
@@ -216,7 +216,7 @@ def main(argv=None) -> int:
               f"not installed: pip install {package} (it comes with pip install -e "
               "\".[test]\")", file=sys.stderr)
         return 2
-    if not args.ssp.is_file():
+    if not args.ssp.exists():
         print(f"{prog}: error: {args.ssp}: no such file", file=sys.stderr)
         return 2
     folder = args.out is not None and args.out.suffix.lower() != ".npz"

@@ -1,0 +1,177 @@
+"""An SSP system in every form the ecosystem exchanges it (issue 25, case 2): the
+``.ssp`` archive, the unpacked folder ``export-ssp --unpacked`` writes, a bare ``.ssd``
+whose FMUs lie beside it (``../``, as libcosim's test data has them); and the SSPs we
+write, run by libcosim and fmpy's ``simulate_ssp`` with their parameters applied
+(cases 5, 6, 7)."""
+import shutil
+import zipfile
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from orchestrator.networks.network import Network, save_toml
+from orchestrator.networks.ssp import NS, PARAMETER_SET, export_ssp, load_ssp, load_system
+from orchestrator.running.master import simulate
+from orchestrator.running.peers import run_fmpy_ssp, run_in_child
+from reference_fmus import reference_fmu
+
+STOP, STEP = 1.0, 0.1
+
+
+@pytest.fixture(scope="module")
+def ref(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("reference_fmus")
+    return {name: reference_fmu(name, folder) for name in ("Dahlquist", "Feedthrough")}
+
+
+def reference_pair(ref) -> Network:
+    """Dahlquist (k = 2) into Feedthrough, whose outputs are of every type, its
+    Enumeration and String among them."""
+    net = Network(name="pair")
+    net.experiment.stop, net.experiment.step = STOP, STEP
+    net.add("D", str(ref["Dahlquist"]), k=2.0)
+    net.add("F", str(ref["Feedthrough"]), Float64_tunable_parameter=0.5)
+    net.connect("D.x", "F.Float64_continuous_input")
+    return net
+
+
+def results(folder):
+    return (folder / "results.csv").read_text()
+
+
+def test_run_and_validate_take_an_ssp_its_unpacked_folder_and_its_bare_ssd(ref, tmp_path,
+                                                                          capsys):
+    save_toml(reference_pair(ref), tmp_path / "pair.toml")
+    code, _, err = run_cli(capsys, "export-ssp", tmp_path / "pair.toml", tmp_path / "pair.ssp")
+    assert code == 0, err
+    code, text, err = run_cli(capsys, "export-ssp", tmp_path / "pair.toml", tmp_path / "un",
+                              "--unpacked")
+    assert code == 0 and "-> " in text, err
+    assert sorted(p.relative_to(tmp_path / "un").as_posix()
+                  for p in (tmp_path / "un").rglob("*") if p.is_file()) == [
+        "SystemStructure.ssd", "resources/Dahlquist.fmu", "resources/Feedthrough.fmu"]
+    with zipfile.ZipFile(tmp_path / "pair.ssp") as z:
+        assert z.read("SystemStructure.ssd") == (tmp_path / "un" / "SystemStructure.ssd").read_bytes()
+    forms = [tmp_path / "pair.ssp", tmp_path / "un", tmp_path / "un" / "SystemStructure.ssd"]
+    for k, form in enumerate(forms):
+        code, _, err = run_cli(capsys, "validate", form)
+        assert code == 0, err
+        code, _, err = run_cli(capsys, "run", form, "--out", tmp_path / f"r{k}", "--quiet")
+        assert code == 0, err
+    assert results(tmp_path / "r0") == results(tmp_path / "r1") == results(tmp_path / "r2")
+
+
+def test_a_bare_ssd_finds_its_fmus_relative_to_itself_from_anywhere(ref, tmp_path, capsys,
+                                                                    monkeypatch):
+    export_ssp(reference_pair(ref), tmp_path / "un", unpacked=True)
+    shutil.move(tmp_path / "un" / "resources", tmp_path / "fmus")
+    system = tmp_path / "system"
+    system.mkdir()
+    text = (tmp_path / "un" / "SystemStructure.ssd").read_text()
+    (system / "pair.ssd").write_text(text.replace('source="resources/', 'source="../fmus/'))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    net = load_system(system / "pair.ssd")
+    assert net.blocks["D"].fmu == str(tmp_path / "system" / ".." / "fmus" / "Dahlquist.fmu")
+    same = simulate(reference_pair(ref))
+    assert np.array_equal(simulate(net).rows, same.rows)
+    (tmp_path / "fmus" / "Feedthrough.fmu").unlink()
+    code, _, err = run_cli(capsys, "run", system / "pair.ssd", "--quiet", "--out", "o")
+    assert code == 2 and "component 'F'" in err and "'../fmus/Feedthrough.fmu'" in err
+    assert "no such file" in err and len(err.strip().splitlines()) == 1
+
+
+def test_export_unpacked_refuses_a_folder_with_files_unless_forced(ref, tmp_path, capsys):
+    save_toml(reference_pair(ref), tmp_path / "pair.toml")
+    (tmp_path / "un").mkdir()
+    (tmp_path / "un" / "notes.txt").write_text("mine")
+    code, _, err = run_cli(capsys, "export-ssp", tmp_path / "pair.toml", tmp_path / "un",
+                           "--unpacked")
+    assert code == 2 and "--force" in err
+    code, _, err = run_cli(capsys, "export-ssp", tmp_path / "pair.toml", tmp_path / "un",
+                           "--unpacked", "--force")
+    assert code == 0 and (tmp_path / "un" / "notes.txt").read_text() == "mine"
+    code, _, err = run_cli(capsys, "run", tmp_path, "--quiet", "--out", tmp_path / "o")
+    assert code == 2 and "without SystemStructure.ssd" in err
+
+
+def test_libcosim_runs_our_unpacked_folder_equal_to_our_jacobi_stepping(ref, tmp_path):
+    net = reference_pair(ref)
+    export_ssp(net, tmp_path / "un", unpacked=True)
+    run_in_child("libcosim", tmp_path / "un", STOP, STEP, tmp_path / "lc.npz", timeout=120)
+    data = np.load(tmp_path / "lc.npz")
+    jacobi = simulate(net, stepping="jacobi")
+    cols = [c for c in data["columns"][1:]]
+    idx = [0] + [jacobi.columns.index(c) + 1 for c in cols]
+    np.testing.assert_allclose(data["rows"], jacobi.rows[1:, idx], rtol=1e-12, atol=0)
+
+
+# -- what we write, run by the others (cases 5, 6, 7) ----------------------------------
+def typed_pair_for_the_peers(tmp_path):
+    """The third-party pair of every type (test_third_party.pair), less what the peers
+    cannot run at all: its String wire (fmpy 0.3.32 gets and sets no String) and its
+    Enumeration wire and parameter (libcosim has no Enumeration variables: "No such
+    variable: B:mode")."""
+    from test_third_party import pair
+    from thirdparty import typed_fmu
+    net = pair(typed_fmu(tmp_path / "fmus"))
+    net.connections = [c for c in net.connections if c.src not in ("A.s_out", "A.mode_out")]
+    del net.blocks["A"].parameters["level"]
+    return net
+
+
+NETWORKS = {"reference": lambda ref, tmp: reference_pair(ref),
+            "typed": lambda ref, tmp: typed_pair_for_the_peers(tmp)}
+
+
+@pytest.mark.parametrize("which", sorted(NETWORKS))
+def test_exported_ssp_runs_in_libcosim_and_fmpy_with_its_parameters(ref, tmp_path, which):
+    net = NETWORKS[which](ref, tmp_path)
+    ssp = export_ssp(net, tmp_path / f"{which}.ssp")
+    with zipfile.ZipFile(ssp) as z:
+        root = ET.fromstring(z.read("SystemStructure.ssd"))
+    types = {el.tag.split("}")[1] for el in root.iterfind(
+        ".//ssd:Connector/*", NS)}
+    assert types <= {"Real", "Integer", "Boolean", "String"}, types
+    assert {p.get("name") for p in root.iterfind(".//ssv:ParameterSet", NS)} == {PARAMETER_SET}
+    step, stop = net.experiment.step, net.experiment.stop
+    run_in_child("libcosim", ssp, stop, step, tmp_path / "lc.npz", timeout=120)
+    lc = np.load(tmp_path / "lc.npz")
+    jacobi = simulate(net, stepping="jacobi")
+    idx = [0] + [jacobi.columns.index(c) + 1 for c in lc["columns"][1:]]
+    np.testing.assert_allclose(lc["rows"], jacobi.rows[1:, idx], rtol=1e-12, atol=0)
+    columns, rows, _ = run_fmpy_ssp(ssp, stop, step)
+    zero_start = simulate(net, stepping="jacobi-zero-start")
+    idx = [0] + [zero_start.columns.index(c) + 1 for c in columns[1:]]
+    np.testing.assert_allclose(rows, zero_start.rows[1:len(rows) + 1, idx], rtol=1e-12,
+                               atol=0)
+    # the parameters were applied: without them the run differs
+    bare = net.copy()
+    for b in bare.blocks.values():
+        b.parameters = {}
+    assert not np.array_equal(simulate(bare, stepping="jacobi-zero-start").rows[1:, idx],
+                              zero_start.rows[1:len(rows) + 1, idx])
+
+
+def test_stepping_and_algebraic_loops_are_recorded_in_the_ssd_and_read_back(ref, tmp_path,
+                                                                            capsys):
+    net = reference_pair(ref)
+    net.add("G", str(ref["Feedthrough"]))
+    net.connect("F.Float64_discrete_output", "G.Float64_discrete_input")   # a loop of
+    net.connect("G.Float64_discrete_output", "F.Float64_discrete_input")   # feed-throughs
+    save_toml(net, tmp_path / "loop.toml")
+    code, _, err = run_cli(capsys, "export-ssp", tmp_path / "loop.toml", tmp_path / "l.ssp")
+    assert code == 2 and "--algebraic-loops iterate" in err
+    code, _, err = run_cli(capsys, "export-ssp", tmp_path / "loop.toml", tmp_path / "l.ssp",
+                           "--algebraic-loops", "iterate", "--stepping", "jacobi")
+    assert code == 0, err
+    back = load_ssp(tmp_path / "l.ssp")
+    assert (back.stepping, back.algebraic_loops) == ("jacobi", "iterate")
+    code, text, err = run_cli(capsys, "run", tmp_path / "l.ssp", "--quiet", "--out",
+                              tmp_path / "o")
+    assert code == 0, err
+    import json
+    assert json.loads((tmp_path / "o" / "summary.json").read_text())["stepping"] == "jacobi"
