@@ -95,7 +95,7 @@ def test_export_unpacked_refuses_a_folder_with_files_unless_forced(ref, tmp_path
                            "--unpacked", "--force")
     assert code == 0 and (tmp_path / "un" / "notes.txt").read_text() == "mine"
     code, _, err = run_cli(capsys, "run", tmp_path, "--quiet", "--out", tmp_path / "o")
-    assert code == 2 and "without SystemStructure.ssd" in err
+    assert code == 2 and "holding neither SystemStructure.ssd" in err
 
 
 def test_libcosim_runs_our_unpacked_folder_equal_to_our_jacobi_stepping(ref, tmp_path):

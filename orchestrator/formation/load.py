@@ -1,6 +1,7 @@
 """A network from what a user names on the command line: a preset, a formation file,
 a ``.toml`` network, an SSP system (an ``.ssp`` archive, a bare ``.ssd``, a folder
-holding ``SystemStructure.ssd``) or one ``.fmu`` (a network of one), with an optional controller for every
+holding ``SystemStructure.ssd``), an OSP system structure (``OspSystemStructure.xml``
+or its folder) or one ``.fmu`` (a network of one), with an optional controller for every
 follower (used by ``run``, ``export-ssp``, ``info``, ``validate`` and studies)."""
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ def load_network(arg: str, controller: Optional[str] = None, *,
     # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
     from ..networks.network import load_toml
+    from ..networks.osp import OSP_FILE, is_osp, load_osp
     from ..networks.single_fmu import fmu_network, is_fmu
     from ..networks.ssp import SSD_NAME, load_system
     from .builder import CONTROLLERS, swap
@@ -43,14 +45,19 @@ def load_network(arg: str, controller: Optional[str] = None, *,
         net = load_formation(path, key and CONTROLLERS[key])
     elif path.suffix.lower() == ".toml":
         net = load_toml(path)
-    elif path.suffix.lower() in (".ssp", ".ssd") or path.is_dir():
+    elif path.suffix.lower() in (".ssp", ".ssd") or (path / SSD_NAME).is_file():
         net = load_system(path)
+    elif is_osp(path):
+        net = load_osp(path, stop=stop)
+    elif path.is_dir():
+        raise NetworkError(f"{arg}: a folder holding neither {SSD_NAME} (an unpacked SSP) "
+                           f"nor {OSP_FILE} (an OSP system structure)")
     elif is_fmu(arg):
         net = fmu_network(path, stop=stop)
     else:
         raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
-                           f"file, an .ssp archive, an .ssd, a folder holding {SSD_NAME} "
-                           "nor an .fmu")
+                           f"file, an .ssp archive, an .ssd, a folder holding {SSD_NAME}, "
+                           f"an {OSP_FILE} nor an .fmu")
     if ref is not None and (key is None or not (arg in PRESETS or is_formation_file(path))):
         form = formation_of(net)
         if form is None:
