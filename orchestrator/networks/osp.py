@@ -32,8 +32,8 @@ from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 from ..errors import NetworkError
-from ..fmi.archive import MAX_XML_BYTES, parse_xml
 from .network import Experiment, Network
+from .ssp import read_xml_file
 
 __all__ = ["OSP_FILE", "is_osp", "load_osp"]
 
@@ -69,14 +69,7 @@ def _child(el: ET.Element, name: str) -> Optional[ET.Element]:
 
 
 def _read_xml(path: Path, where: str) -> ET.Element:
-    try:
-        size = path.stat().st_size
-        if size > MAX_XML_BYTES:
-            raise NetworkError(f"{where}: {path} is {size} bytes, over the "
-                               f"{MAX_XML_BYTES} byte limit of one XML file; refusing it")
-        return parse_xml(path.read_bytes(), str(path))
-    except OSError as exc:
-        raise NetworkError(f"{where}: cannot read {path} ({exc.strerror or exc})") from None
+    return read_xml_file(path, where)[0]
 
 
 def _number(el: Optional[ET.Element], what: str, where: str) -> Optional[float]:

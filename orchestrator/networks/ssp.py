@@ -333,21 +333,29 @@ class _InFolder:
     def _parse(self, path: Path, where: str) -> ET.Element:
         key = path.resolve()
         if key not in self._xml:
-            try:
-                size = path.stat().st_size
-                if size > min(MAX_XML_BYTES, self.budget):
-                    raise NetworkError(f"{where}: {path} is {size} bytes of XML, over the "
-                                       f"limit of what one system reads; refusing it")
-                data = path.read_bytes()
-            except OSError as exc:
-                raise NetworkError(f"{where}: cannot read {path} "
-                                   f"({exc.strerror or exc})") from None
-            self.budget -= len(data)
-            self._xml[key] = parse_xml(data, str(path))
+            self._xml[key], size = read_xml_file(path, where, self.budget)
+            self.budget -= size
         return self._xml[key]
 
     def fmu(self, source: str, where: str) -> str:
         return str(self._file(source, where))
+
+
+def read_xml_file(path: Path, where: str, limit: int = MAX_XML_BYTES
+                  ) -> Tuple[ET.Element, int]:
+    """``(root, bytes read)`` of an XML file from others (a bare SSD, an ``.ssv``, an
+    OSP structure): at most ``limit`` bytes (and ``MAX_XML_BYTES``), parsed with the
+    archive's defusedxml checks."""
+    limit = min(limit, MAX_XML_BYTES)
+    try:
+        size = path.stat().st_size
+        if size > limit:
+            raise NetworkError(f"{where}: {path} is {size} bytes of XML, over the {limit} "
+                               "bytes read from one system at most; refusing it")
+        data = path.read_bytes()
+    except OSError as exc:
+        raise NetworkError(f"{where}: cannot read {path} ({exc.strerror or exc})") from None
+    return parse_xml(data, str(path)), len(data)
 
 
 def load_system(path: Path) -> Network:
