@@ -188,7 +188,8 @@ def _load(args):
     if start and not is_fmu(args.network):
         raise NetworkError(f"--start {start[0]}: --start gives the start values of one "
                            ".fmu; in a network use --set INSTANCE.PARAM=VALUE")
-    net = load_network(args.network, args.controller, stop=getattr(args, "stop", None))
+    net = load_network(args.network, args.controller, stop=getattr(args, "stop", None),
+                       step=getattr(args, "step", None))
     for text in start:
         name, value = parse_start(text, parse_value)
         next(iter(net.blocks.values())).parameters[name] = value

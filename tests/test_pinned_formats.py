@@ -680,9 +680,16 @@ BAD_SSDS = {
                   ": no <ssd:System>"),
     "no-components": (_cut("<ssd:Elements>", "</ssd:Elements>"),
                       ": the system has no components"),
-    "nested-system": (_sub("<ssd:Elements>", '<ssd:Elements><ssd:System name="s"/>'),
-                      ": <ssd:System> inside ssd:Elements is not supported; flatten nested "
-                      "systems into one system of FMU components"),
+    # nested systems are read (issue 25, case 4); one that binds a parameter to no
+    # component inside it is refused
+    "nested-system": (_sub("<ssd:Elements>", (
+        '<ssd:Elements><ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding>'
+        '<ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>'
+        '<ssv:Parameter name="zz.k"><ssv:Real value="1"/></ssv:Parameter></ssv:Parameters>'
+        '</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
+        '</ssd:ParameterBindings></ssd:System>')),
+                      ": system 's': parameter 'zz.k' names no component inside the system "
+                      "(it holds none)"),
     "not-an-fmu": (_sub('type="application/x-fmu-sharedlibrary"', 'type="application/x-ssp"'),
                    _COMPONENT + "type 'application/x-ssp' is not supported; only FMUs "
                                 "(application/x-fmu-sharedlibrary)"),

@@ -196,8 +196,13 @@ BAD_SSPS = {
                          "parameter 'amplitude': Real parameter, '2.0' is refused: give a number"),
     "not-a-number": (dict(edit=sub('<ssv:Real value="2.0"', '<ssv:Real value="two"')),
                      "'two' is not a number"),
-    "nested-system": (dict(edit=sub('<ssd:Elements>', '<ssd:Elements><ssd:System name="s"/>')),
-                      "flatten nested systems"),
+    "nested-system-parameter": (dict(edit=sub('<ssd:Elements>', (
+        '<ssd:Elements><ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding>'
+        '<ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>'
+        '<ssv:Parameter name="zz.k"><ssv:Real value="1"/></ssv:Parameter></ssv:Parameters>'
+        '</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
+        '</ssd:ParameterBindings></ssd:System>'))),
+        "system 's': parameter 'zz.k' names no component inside the system"),
     "member-outside": (dict(extra=[("../evil.txt", b"x")]),
                        "member '../evil.txt' would be written outside the extraction"),
     "member-absolute": (dict(extra=[("/tmp/evil_abs.txt", b"x")]),

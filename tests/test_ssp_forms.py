@@ -4,6 +4,7 @@ whose FMUs lie beside it (``../``, as libcosim's test data has them); and the SS
 write, run by libcosim and fmpy's ``simulate_ssp`` with their parameters applied
 (cases 5, 6, 7)."""
 import shutil
+from pathlib import Path
 import zipfile
 import xml.etree.ElementTree as ET
 
@@ -175,3 +176,77 @@ def test_stepping_and_algebraic_loops_are_recorded_in_the_ssd_and_read_back(ref,
     assert code == 0, err
     import json
     assert json.loads((tmp_path / "o" / "summary.json").read_text())["stepping"] == "jacobi"
+
+
+# -- SSP features others write (case 4) -------------------------------------------------
+FIXTURES = Path(__file__).parent / "fixtures"
+
+
+def nested_system(ref, tmp_path):
+    """tests/fixtures/nested_pair.ssd: Dahlquist (k = 2 from an .ssv file) into a
+    nested system "plant" holding Feedthrough F (a parameter bound by the system) through
+    the system's own connectors u and y, and on to Feedthrough G; as a bare SSD and as an
+    archive."""
+    folder = tmp_path / "nested"
+    (folder / "resources").mkdir(parents=True)
+    for name in ("Dahlquist", "Feedthrough"):
+        shutil.copy(ref[name], folder / "resources" / f"{name}.fmu")
+    shutil.copy(FIXTURES / "nested_pair.ssd", folder / "SystemStructure.ssd")
+    shutil.copy(FIXTURES / "nested_pair_values.ssv", folder / "nested_pair_values.ssv")
+    ssp = tmp_path / "nested.ssp"
+    with zipfile.ZipFile(ssp, "w") as z:
+        for f in sorted(folder.rglob("*")):
+            if f.is_file():
+                z.write(f, f.relative_to(folder).as_posix())
+    return folder, ssp
+
+
+def test_nested_systems_and_ssv_files_are_read_flattened_and_run_as_fmpy_runs_them(
+        ref, tmp_path):
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+    folder, ssp = nested_system(ref, tmp_path)
+    net = load_system(ssp)
+    assert list(net.blocks) == ["D", "plant_F", "G"]
+    assert net.blocks["D"].parameters == {"k": 2.0}                    # from the .ssv
+    assert net.blocks["plant_F"].parameters == {"Float64_fixed_parameter": 0.25}
+    assert [(c.src, c.dst) for c in net.connections] == [
+        ("D.x", "plant_F.Float64_continuous_input"),
+        ("plant_F.Float64_continuous_output", "G.Float64_continuous_input")]
+    assert np.array_equal(simulate(load_system(folder)).rows, simulate(net).rows)
+    # fmpy names the nested component by its path, plant.F, and applies only the set
+    # it is given
+    pset = ParameterSet(name="p")
+    for name, value in (("D.k", 2.0), ("plant.F.Float64_fixed_parameter", 0.25)):
+        p = Parameter(name=name)
+        p.type, p.value = "Real", value
+        pset.parameters.append(p)
+    res = simulate_ssp(str(ssp), stop_time=STOP, step_size=STEP, parameter_set=pset)
+    ours = simulate(net, stepping="jacobi-zero-start")
+    n = int(round(STOP / STEP))
+    for theirs, mine in (("D.x", "D.x"),
+                         ("plant.F.Float64_continuous_output",
+                          "plant_F.Float64_continuous_output"),
+                         ("G.Float64_continuous_output", "G.Float64_continuous_output")):
+        got = ours.rows[1:n + 1, ours.columns.index(mine) + 1]
+        assert np.array_equal(res[theirs][:n], got), theirs
+    assert ours.rows[-1, ours.columns.index("G.Float64_continuous_output") + 1] > 0.1
+
+
+def test_an_ssd_without_a_step_says_so_in_one_line_naming_step(ref, tmp_path, capsys,
+                                                               caplog):
+    folder, _ = nested_system(ref, tmp_path)
+    ssd = folder / "SystemStructure.ssd"
+    text = ssd.read_text()
+    a = text.index("<ssd:Annotations><ssc:Annotation type=\"com.opensimulationplatform\">")
+    b = text.index("</ssd:Annotations>", a) + len("</ssd:Annotations>")
+    ssd.write_text(text[:a] + text[b:])
+    code, _, err = run_cli(capsys, "run", folder, "--quiet", "--out", tmp_path / "o")
+    lines = [r.getMessage() for r in caplog.records if "no step" in r.getMessage()]
+    assert code == 0 and len(lines) == 1 and "give one with --step" in lines[0], err
+    assert "\n" not in lines[0]
+    caplog.clear()
+    code, text, _ = run_cli(capsys, "run", folder, "--quiet", "--step", "0.1", "--out",
+                            tmp_path / "o2")
+    assert code == 0 and "10 steps" in text
+    assert not [r for r in caplog.records if "no step" in r.getMessage()]

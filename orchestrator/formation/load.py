@@ -16,11 +16,11 @@ __all__ = ["load_network"]
 
 
 def load_network(arg: str, controller: Optional[str] = None, *,
-                 stop: Optional[float] = None):
+                 stop: Optional[float] = None, step: Optional[float] = None):
     """A preset, a formation file, a ``.toml`` network, an SSP system or one FMU; with
     ``controller`` (a key such as ``sbsmc`` or any block reference) for every follower.
-    ``stop`` is the stop time the user gives, on which an FMU's default step depends
-    (``networks.single_fmu.default_experiment``)."""
+    ``stop`` and ``step`` are the user's, where the file has none (an FMU's default
+    step depends on the stop: ``networks.single_fmu.default_experiment``)."""
     # imported here, not at the top: the CLI imports this module at its start-up, and
     # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
@@ -46,7 +46,7 @@ def load_network(arg: str, controller: Optional[str] = None, *,
     elif path.suffix.lower() == ".toml":
         net = load_toml(path)
     elif path.suffix.lower() in (".ssp", ".ssd") or (path / SSD_NAME).is_file():
-        net = load_system(path)
+        net = load_system(path, step=step)
     elif is_osp(path):
         net = load_osp(path, stop=stop)
     elif path.is_dir():

@@ -358,30 +358,30 @@ def read_xml_file(path: Path, where: str, limit: int = MAX_XML_BYTES
     return parse_xml(data, str(path)), len(data)
 
 
-def load_system(path: Path) -> Network:
+def load_system(path: Path, step: Optional[float] = None) -> Network:
     """An SSP system in any of its forms: an ``.ssp`` archive, a bare ``.ssd`` (its
     files relative to it) or a folder holding ``SystemStructure.ssd`` (an unpacked
-    SSP)."""
+    SSP). ``step``: the caller's, for an SSD that gives none."""
     path = Path(path)
     if path.is_dir():
         if not (path / SSD_NAME).is_file():
             raise NetworkError(f"{path}: a folder without {SSD_NAME}, so not an unpacked "
                                "SSP")
-        return load_ssd(path / SSD_NAME)
+        return load_ssd(path / SSD_NAME, step)
     if path.suffix.lower() == ".ssd":
-        return load_ssd(path)
-    return load_ssp(path)
+        return load_ssd(path, step)
+    return load_ssp(path, step)
 
 
-def load_ssd(path: Path) -> Network:
+def load_ssd(path: Path, step: Optional[float] = None) -> Network:
     """Read a bare SSD into a network whose FMUs are the files it names."""
     path = Path(path)
     if not path.is_file():
         raise NetworkError(f"{path}: no such SSD file")
-    return _load_ssd(_InFolder(path))
+    return _load_ssd(_InFolder(path), step)
 
 
-def load_ssp(path: Path) -> Network:
+def load_ssp(path: Path, step: Optional[float] = None) -> Network:
     """Read an SSP archive into a network whose blocks point into the archive."""
     path = Path(path)
     if not path.is_file():
@@ -389,10 +389,10 @@ def load_ssp(path: Path) -> Network:
     with open_archive(path) as z:
         # we never unpack the whole archive, but refuse one that would be unsafe to
         check_members(z, path)
-        return _load_ssd(_InArchive(path, z))
+        return _load_ssd(_InArchive(path, z), step)
 
 
-def _load_ssd(files) -> Network:
+def _load_ssd(files, step: Optional[float] = None) -> Network:
     path, where = files.path, files.where
     root = files.ssd()
     if root.tag != _q("ssd:SystemStructureDescription"):
@@ -403,56 +403,134 @@ def _load_ssd(files) -> Network:
         raise NetworkError(f"{where}: no <ssd:System>")
     stem = path.resolve().parent.name if path.name == SSD_NAME else path.stem
     net = Network(name=root.get("name") or system.get("name") or stem)
-    elements = system.find("ssd:Elements", NS)
-    if elements is None or not len(elements):
+    comps, links = _flatten(system, files, where, ())
+    if not comps:
         raise NetworkError(f"{where}: the system has no components")
     declared: Dict[str, Dict[str, str]] = {}
-    for el in elements:
-        tag = _local(el.tag)
-        if el.tag != _q("ssd:Component"):
-            raise NetworkError(f"{where}: <ssd:{tag}> inside ssd:Elements is not supported; "
-                               "flatten nested systems into one system of FMU components")
-        name = attribute(el, "name", where)
-        cwhere = f"{where}: component {name!r}"
-        typ = el.get("type", FMU_TYPE)
-        if typ != FMU_TYPE:
-            raise NetworkError(f"{cwhere}: type {typ!r} is not supported; only FMUs "
-                               f"({FMU_TYPE})")
-        fmu = files.fmu(attribute(el, "source", cwhere), cwhere)
-        params = _parameters(el, name, cwhere, files)
-        net.add(name, fmu, **params)
+    for qual, el, params in comps:
+        name = "_".join(qual)
+        cwhere = f"{where}: component {'.'.join(qual)!r}"
+        net.add(name, files.fmu(attribute(el, "source", cwhere), cwhere), **params)
         declared[name] = {c.get("name"): c.get("kind")
                           for c in el.findall("ssd:Connectors/ssd:Connector", NS)}
-    for n, c in enumerate(system.findall("ssd:Connections/ssd:Connection", NS), 1):
-        cw = f"{where}: connection {n}"
-        ends = []
-        for side in ("start", "end"):
-            element = c.get(f"{side}Element")
-            connector = attribute(c, f"{side}Connector", cw)
-            if element is None:
-                raise NetworkError(f"{cw}: connections to the system's own connectors are "
-                                   "not supported; connect components directly")
-            if element not in net.blocks:
-                raise NetworkError(f"{cw}: unknown component {element!r}")
-            if connector not in declared[element]:
-                raise NetworkError(f"{cw}: component {element!r} declares no connector "
-                                   f"{connector!r}")
-            ends.append(f"{element}.{connector}")
-        if c.find("ssc:LinearTransformation", NS) is not None or \
-                c.find("ssd:LinearTransformation", NS) is not None:
-            raise NetworkError(f"{cw} ({ends[0]} -> {ends[1]}): transformations on "
-                               "connections are not supported")
-        # SSP lets a connection run either way; we store it output -> input
-        if declared[ends[0].split(".")[0]].get(ends[0].split(".", 1)[1]) == "input":
-            ends.reverse()
-        net.connect(*ends)
+    for src, dst in _wires(links, declared, where):
+        net.connect(src, dst)
     net.annotations = _annotations(system, where)
-    net.experiment = _experiment(root, where)
+    net.experiment = _experiment(root, where, step)
     net.stepping, net.algebraic_loops = _run_annotation(root, where)
     net.check_structure()
     net.source = path
     net.base = files.base
     return net
+
+
+def _flatten(system: ET.Element, files, where: str, path: Tuple[str, ...]):
+    """``(components, links)`` of ``system`` and the systems nested in it:
+    components as ``(qualified name, element, parameters)``, the parameters of the
+    systems' own bindings (``"b.k"``, relative to the system) given to the component
+    they name; links as pairs of connector ends ``(path, element, connector)``,
+    ``element`` None for a system's own connector."""
+    sw = where if not path else f"{where}: system {'.'.join(path)!r}"
+    elements = system.find("ssd:Elements", NS)
+    comps: List[tuple] = []
+    links: List[tuple] = []
+    subsystems = set()
+    for el in (list(elements) if elements is not None else []):
+        name = attribute(el, "name", sw)
+        if el.tag == _q("ssd:System"):
+            subsystems.add(name)
+            inner, inner_links = _flatten(el, files, where, path + (name,))
+            comps += inner
+            links += inner_links
+            continue
+        cwhere = f"{where}: component {'.'.join(path + (name,))!r}"
+        if el.tag != _q("ssd:Component"):
+            raise NetworkError(f"{sw}: <ssd:{_local(el.tag)}> inside ssd:Elements is not "
+                               "supported; only FMU components and systems")
+        typ = el.get("type", FMU_TYPE)
+        if typ != FMU_TYPE:
+            raise NetworkError(f"{cwhere}: type {typ!r} is not supported; only FMUs "
+                               f"({FMU_TYPE})")
+        comps.append((path + (name,), el, _parameters(el, name, cwhere, files)))
+    if path:
+        _system_parameters(system, path, comps, files, sw)
+    for n, c in enumerate(system.findall("ssd:Connections/ssd:Connection", NS), 1):
+        cw = f"{sw}: connection {n}"
+        ends = []
+        for side in ("start", "end"):
+            element = c.get(f"{side}Element")
+            connector = attribute(c, f"{side}Connector", cw)
+            if element in subsystems:           # a nested system's own connector
+                ends.append((path + (element,), None, connector))
+            else:
+                ends.append((path, element, connector))
+        shown = [".".join(x for x in (*e[0], e[1], e[2]) if x) for e in ends]
+        if c.find("ssc:LinearTransformation", NS) is not None or \
+                c.find("ssd:LinearTransformation", NS) is not None:
+            raise NetworkError(f"{cw} ({shown[0]} -> {shown[1]}): transformations on "
+                               "connections are not supported")
+        links.append((ends[0], ends[1], cw))
+    return comps, links
+
+
+def _system_parameters(system, path, comps, files, where) -> None:
+    """A nested system's parameter bindings, each to the component inside it whose
+    name (relative to the system) prefixes the parameter's: ``b.k`` to ``b``."""
+    values = _parameters(system, "", where, files)
+    inside = {".".join(q[len(path):]): params for q, _, params in comps}
+    for pname, value in values.items():
+        owner = max((c for c in inside if pname.startswith(c + ".")), key=len, default=None)
+        if owner is None:
+            held = f"its components are {', '.join(inside)}" if inside else "it holds none"
+            raise NetworkError(f"{where}: parameter {pname!r} names no component inside "
+                               f"the system ({held})")
+        inside[owner][pname[len(owner) + 1:]] = value
+
+
+def _wires(links, declared, where):
+    """The wires between components that ``links`` join, through any number of
+    systems' own connectors: each output to every input it reaches, as SSP lets a
+    connection run either way."""
+    parent: Dict[tuple, tuple] = {}
+
+    def find(x):
+        while parent.setdefault(x, x) != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    shown, first = {}, {}
+    for k, (a, b, cw) in enumerate(links):
+        for e in (a, b):
+            shown.setdefault(e, cw)
+            first.setdefault(e, k)
+            if e[1] is not None:
+                name = "_".join(e[0] + (e[1],))
+                if name not in declared:
+                    raise NetworkError(f"{cw}: unknown component "
+                                       f"{'.'.join(e[0] + (e[1],))!r}")
+                if e[2] not in declared[name]:
+                    raise NetworkError(f"{cw}: component {'.'.join(e[0] + (e[1],))!r} "
+                                       f"declares no connector {e[2]!r}")
+        parent[find(a)] = find(b)
+    groups: Dict[tuple, List[tuple]] = {}
+    for e in list(parent):
+        groups.setdefault(find(e), []).append(e)
+    out = []
+    for ends in groups.values():
+        units = [e for e in ends if e[1] is not None]
+        if any(e[1] is None and not e[0] for e in ends):
+            raise NetworkError(f"{shown[ends[0]]}: connections to the system's own "
+                               "connectors are not supported; connect components directly")
+        named = [("_".join(e[0] + (e[1],)), e[2], first[e]) for e in units]
+        srcs = [f"{n}.{c}" for n, c, _ in named if declared[n].get(c) != "input"]
+        dsts = [(k, f"{n}.{c}") for n, c, k in named if declared[n].get(c) == "input"]
+        if len(srcs) > 1:
+            raise NetworkError(f"{shown[ends[0]]}: {', '.join(srcs)} all drive one signal; "
+                               "an input takes exactly one source")
+        out += [(k, srcs[0], d) for k, d in dsts] if srcs else []
+    # in the order of the connections that reach each input
+    return [(src, dst) for _, src, dst in sorted(out, key=lambda w: w[0])]
 
 
 def _parameters(el: ET.Element, comp: str, where: str, files) -> Dict[str, object]:
@@ -532,7 +610,9 @@ def _run_annotation(root: ET.Element, where: str) -> Tuple[Optional[str], Option
     return found[0], found[1]
 
 
-def _experiment(root: ET.Element, where: str) -> Experiment:
+def _experiment(root: ET.Element, where: str, given: Optional[float] = None) -> Experiment:
+    """The SSD's experiment; without a step, ``given`` (the caller's ``--step``), else
+    0.005 s and one line saying so."""
     e = Experiment()
     de = root.find("ssd:DefaultExperiment", NS)
     step = None
@@ -547,9 +627,11 @@ def _experiment(root: ET.Element, where: str) -> Experiment:
                 if algo is not None:
                     step = _float(attribute(algo, "baseStepSize", where),
                                   f"{where}: baseStepSize")
-    if step is None:
-        log.warning("%s: no osp:FixedStepAlgorithm step; using %s s (change it with "
-                    "--step)", where, e.step)
+    if step is None and given is not None:
+        e.step = given
+    elif step is None:
+        log.warning("%s: no step (no osp:FixedStepAlgorithm baseStepSize in "
+                    "ssd:DefaultExperiment); using %s s: give one with --step", where, e.step)
     else:
         e.step = step
     return e
