@@ -191,3 +191,52 @@ def test_what_is_not_run_here_is_refused_in_one_line(tmp_path, capsys, change, m
         load_osp(xml)
     code, _, err = run_cli(capsys, "validate", xml)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def osp_structure_of(net, fmu_paths, folder):
+    """``net`` written as an OspSystemStructure.xml by hand (our blocks' FMUs as
+    simulators, parameters as initial values, wires as variable connections)."""
+    import xml.sax.saxutils as su
+    q = su.quoteattr
+    typed = {bool: "Boolean", int: "Integer", float: "Real", str: "String"}
+    sims = []
+    for name, b in net.blocks.items():
+        values = "".join(
+            f'<InitialValue variable={q(p)}><{typed[type(v)]} value='
+            f'{q(str(v).lower() if isinstance(v, bool) else repr(v) if isinstance(v, float) else str(v))}/>'
+            f'</InitialValue>' for p, v in b.parameters.items())
+        sims.append(f'<Simulator name={q(name)} source={q(str(fmu_paths[b.fmu]))}>'
+                    f'<InitialValues>{values}</InitialValues></Simulator>')
+    # the input end first: the reader takes the direction from the FMUs
+    conns = "".join(
+        f'<VariableConnection><Variable simulator={q(c.dst.split(".")[0])} '
+        f'name={q(c.dst.split(".", 1)[1])}/><Variable simulator={q(c.src.split(".")[0])} '
+        f'name={q(c.src.split(".", 1)[1])}/></VariableConnection>' for c in net.connections)
+    e = net.experiment
+    xml = folder / "OspSystemStructure.xml"
+    xml.write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n<OspSystemStructure xmlns="http://'
+        'opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">'
+        f'<StartTime>{e.start!r}</StartTime><EndTime>{e.stop!r}</EndTime>'
+        f'<BaseStepSize>{e.step!r}</BaseStepSize><Algorithm>fixedStep</Algorithm>'
+        f'<Simulators>{"".join(sims)}</Simulators><Connections>{conns}</Connections>'
+        '</OspSystemStructure>\n')
+    return xml
+
+
+def test_an_osp_structure_of_our_blocks_is_the_network_and_equals_libcosim(tmp_path,
+                                                                          fmu_paths):
+    from orchestrator.formation.builder import preset
+    net = preset("kinematic")
+    net.experiment.stop = 1.0
+    xml = osp_structure_of(net, fmu_paths, tmp_path)
+    back = load_osp(xml)
+    assert [(c.src, c.dst) for c in back.connections] == \
+        [(c.src, c.dst) for c in net.connections]
+    for name, b in net.blocks.items():
+        assert back.blocks[name].parameters == b.parameters, name
+    ours = simulate(back, stepping=back.stepping, algebraic_loops=back.algebraic_loops)
+    assert np.array_equal(ours.rows, simulate(net, stepping="jacobi").rows)
+    columns, rows = libcosim_rows(xml, back, tmp_path / "lc.npz")
+    idx = [0] + [ours.columns.index(c) + 1 for c in columns[1:]]
+    assert_close_to_libcosim(rows, ours.rows[1:, idx])
