@@ -284,7 +284,8 @@ def cmd_info(args) -> int:
     else:
         net = load_network(target)
         lines = network_info_lines(net, args.fmu_dir, net.run_choice(
-            "algebraic_loops", args.algebraic_loops, "refuse"))
+            "algebraic_loops", args.algebraic_loops, "refuse"),
+            net.run_choice("stepping", None, "zero-delay"))
     print("\n".join(lines))
     return 0
 

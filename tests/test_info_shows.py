@@ -62,6 +62,8 @@ def test_info_shows_a_feed_through_loop_and_what_run_will_say(ref, tmp_path, cap
                              "iterate")
     assert code == 0 and "algebraic loop of a, b: " in out
     assert "run iterates each loop" in out
+    # the loop is the feed-through order, not "(no feed-through blocks)"
+    assert "feed-through order: {a, b}" in out
     code, _, err = run_cli(capsys, "run", tmp_path / "ring.toml", "--quiet", "--out",
                            tmp_path / "o")
     assert code == 2 and "algebraic loop" in err

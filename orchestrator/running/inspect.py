@@ -13,7 +13,7 @@ from ..fmi.check import PLATFORM, PLATFORM3
 from ..networks.network import Network
 from .checks import check_network
 from .master import interfaces_of
-from .schedule import plan
+from .schedule import Loop, plan
 
 __all__ = ["fmu_info_lines", "network_info_lines", "validate", "variable_table", "listing"]
 
@@ -104,8 +104,20 @@ def _unchecked_model_description(path: Path, refusal: NetworkError):
         raise refusal from None
 
 
+def feed_through_order(p) -> str:
+    """The schedule's feed-through order, with the loops of its first phase (which
+    ``Schedule.describe`` leaves out, so that a network that is one loop read
+    "(no feed-through blocks)")."""
+    first = ["{" + ", ".join(it.units) + "}" for it in (p.phases[0] if p.phases else [])
+             if isinstance(it, Loop)]
+    if not first:
+        return p.describe()
+    return " -> ".join(first + ([p.describe()] if p.ft_order else []))
+
+
 def network_info_lines(net: Network, fmu_dir: Optional[Path],
-                       algebraic_loops: str = "refuse") -> List[str]:
+                       algebraic_loops: str = "refuse",
+                       stepping: str = "zero-delay") -> List[str]:
     cache = FmuCache()
     try:
         itfs = interfaces_of(net, fmu_dir=fmu_dir, cache=cache)
@@ -130,13 +142,16 @@ def network_info_lines(net: Network, fmu_dir: Optional[Path],
         src, dst = itfs[si].outputs[sv], itfs[di].inputs[dv]
         typ = src.type if src.type == dst.type else f"{src.type} -> {dst.type}"
         lines.append(f"  {si}.{sv} -> {di}.{dv}  ({typ})")
-    lines.append(f"feed-through order: {p.describe()}")
+    lines.append(f"feed-through order: {feed_through_order(p)}")
     for lp in p.loops:
         lines.append(f"algebraic loop of {', '.join(lp.units)}: {lp.wires}")
     if refusal is not None:
         lines.append(f"run refuses it: {refusal}")
-    elif p.loops:
+    elif p.loops and stepping == "zero-delay":
         lines.append("run iterates each loop to a fixed point at every step")
+    elif p.loops:
+        lines.append(f"run ({stepping}) steps every unit, then moves the values: each "
+                     "loop is iterated at the start time only, and one step late after")
     lines.append("schedule of one time point:")
     lines += [f"  {x}" for x in p.order_lines()]
     if p.string_columns:
@@ -168,4 +183,4 @@ def validate(net: Network, fmu_dir: Optional[Path],
                 f"{n} inputs are not connected (they keep their start values)")
         warnings.append(f"{what}: {listing(p.unconnected)}")
     return warnings, (f"valid ({len(net.blocks)} blocks, {len(net.connections)} wires, "
-                      f"feed-through order {p.describe()})")
+                      f"feed-through order {feed_through_order(p)})")
