@@ -715,10 +715,12 @@ BAD_SSDS = {
     "system-connector": (_first_connection(lambda c: c.replace(' endElement="B"', '')),
                          ": connection 1: connections to the system's own connectors are "
                          "not supported; connect components directly"),
-    "transformation": (_first_connection(lambda c: c[:-2] + '><ssc:LinearTransformation '
-                                         'factor="2"/></ssd:Connection>'),
-                       ": connection 1 (A.x -> B.u_r): transformations on connections are "
-                       "not supported"),
+    # a linear transformation is read (issue 25, case 4); the others are refused
+    "transformation": (_first_connection(lambda c: c[:-2] + '><ssc:IntegerMapping'
+                                         'Transformation/></ssd:Connection>'),
+                       ": connection 1 (A.x -> B.u_r): <ssc:IntegerMappingTransformation> on a "
+                       "connection is not supported; only ssc:LinearTransformation on Real "
+                       "connectors"),
 }
 
 
@@ -759,8 +761,9 @@ BAD_HAND = {
                          ": connection 1: <Connection> needs the attribute 'endConnector'"),
     "ssd-transformation": (_first_connection(lambda c: c[:-2] + '><ssd:LinearTransformation '
                                              'factor="2"/></ssd:Connection>'),
-                           ": connection 1 (p.x -> c.x): transformations on connections "
-                           "are not supported"),
+                           ": connection 1 (p.x -> c.x): <ssd:LinearTransformation> on a "
+                           "connection is not supported; only ssc:LinearTransformation on "
+                           "Real connectors"),
     "parameter-without-name": (_sub('<ssv:Parameter name="d">', '<ssv:Parameter>'),
                                _P + "<Parameter> needs the attribute 'name'"),
     "real-without-value": (_sub('<ssv:Real value="0.1"/>', '<ssv:Real/>'),

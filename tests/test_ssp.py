@@ -209,9 +209,9 @@ BAD_SSPS = {
                         "would be written outside the extraction folder"),
     "member-symlink": (dict(extra=[(_link("resources/link"), b"/etc/passwd")]),
                        "member 'resources/link' is a symbolic link"),
-    "transformation": (dict(edit=sub('endConnector="v" />', 'endConnector="v"><ssc:Linear'
-                                     'Transformation factor="2"/></ssd:Connection>')),
-                       "transformations on connections are not supported"),
+    "transformation": (dict(edit=sub('endConnector="v" />', 'endConnector="v"><ssc:Boolean'
+                                     'MappingTransformation/></ssd:Connection>')),
+                       "<ssc:BooleanMappingTransformation> on a connection is not supported"),
 }
 
 

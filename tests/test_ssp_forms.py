@@ -242,11 +242,41 @@ def test_an_ssd_without_a_step_says_so_in_one_line_naming_step(ref, tmp_path, ca
     b = text.index("</ssd:Annotations>", a) + len("</ssd:Annotations>")
     ssd.write_text(text[:a] + text[b:])
     code, _, err = run_cli(capsys, "run", folder, "--quiet", "--out", tmp_path / "o")
-    lines = [r.getMessage() for r in caplog.records if "no step" in r.getMessage()]
+    lines = [r.getMessage() for r in caplog.records if "FixedStepAlgorithm step" in r.getMessage()]
     assert code == 0 and len(lines) == 1 and "give one with --step" in lines[0], err
     assert "\n" not in lines[0]
     caplog.clear()
     code, text, _ = run_cli(capsys, "run", folder, "--quiet", "--step", "0.1", "--out",
                             tmp_path / "o2")
     assert code == 0 and "10 steps" in text
-    assert not [r for r in caplog.records if "no step" in r.getMessage()]
+    assert not [r for r in caplog.records if "FixedStepAlgorithm step" in r.getMessage()]
+
+
+def test_a_linear_transformation_on_a_wire_is_read_written_and_equals_libcosim(ref, tmp_path,
+                                                                              capsys):
+    net = reference_pair(ref)
+    net.connections = []
+    net.connect("D.x", "F.Float64_continuous_input", factor=1.3, offset=50.0)
+    folder = export_ssp(net, tmp_path / "lt", unpacked=True)
+    text = (folder / "SystemStructure.ssd").read_text()
+    assert '<ssc:LinearTransformation factor="1.3" offset="50.0"' in text
+    back = load_system(folder)
+    assert back.connections == net.connections
+    ours = simulate(back, stepping="jacobi")
+    f_out = ours.rows[:, ours.columns.index("F.Float64_continuous_output") + 1]
+    d_x = ours.rows[:, ours.columns.index("D.x") + 1]
+    assert np.array_equal(f_out[1:], 50.0 + 1.3 * d_x[:-1])       # one step late: Jacobi
+    run_in_child("libcosim", folder, STOP, STEP, tmp_path / "lc.npz", timeout=120)
+    lc = np.load(tmp_path / "lc.npz")
+    idx = [0] + [ours.columns.index(c) + 1 for c in lc["columns"][1:]]
+    np.testing.assert_allclose(lc["rows"], ours.rows[1:, idx], rtol=1e-12, atol=0)
+    # in a network file too, and refused on a wire that is not Real
+    save_toml(net, tmp_path / "lt.toml")
+    assert "factor = 1.3" in (tmp_path / "lt.toml").read_text()
+    bad = reference_pair(ref)
+    bad.add("G", str(ref["Feedthrough"]))
+    bad.connect("F.Int32_output", "G.Int32_input", factor=2.0)
+    save_toml(bad, tmp_path / "bad.toml")
+    code, _, err = run_cli(capsys, "validate", tmp_path / "bad.toml")
+    assert code == 2 and "a linear transformation (factor 2.0, offset 0.0) needs two Real " \
+                         "variables" in err

@@ -90,6 +90,14 @@ class BlockSpec:
 class Connection:
     src: str        # "instance.variable" of an output
     dst: str        # "instance.variable" of an input
+    #: a linear transformation on a Real wire, ``dst = factor * src + offset`` (SSP's
+    #: ``ssc:LinearTransformation``); the default moves the value unchanged
+    factor: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def transformed(self) -> bool:
+        return (self.factor, self.offset) != (1.0, 0.0)
 
 
 @dataclass
@@ -234,8 +242,8 @@ class Network:
         self.blocks[name] = BlockSpec(name, fmu, dict(parameters))
         return self.blocks[name]
 
-    def connect(self, src: str, dst: str) -> None:
-        self.connections.append(Connection(src, dst))
+    def connect(self, src: str, dst: str, factor: float = 1.0, offset: float = 0.0) -> None:
+        self.connections.append(Connection(src, dst, factor, offset))
 
     def check_structure(self) -> None:
         """Checks that need no FMU: names, references to instances, two sources on
@@ -274,7 +282,9 @@ class Network:
         d = {"name": self.name, "experiment": vars(self.experiment).copy(),
              "blocks": {k: {"fmu": b.fmu, "parameters": dict(b.parameters)}
                         for k, b in self.blocks.items()},
-             "connections": [{"from": c.src, "to": c.dst} for c in self.connections]}
+             "connections": [{"from": c.src, "to": c.dst, **(
+                 {"factor": c.factor, "offset": c.offset} if c.transformed else {})}
+                 for c in self.connections]}
         for name, value in self.annotations.items():
             d[name] = annotation_kind(name).to_table(value)
         return d
@@ -311,9 +321,13 @@ class Network:
         if not isinstance(conns, list):
             raise NetworkError(f"{where}: connections must be an array of tables")
         for n, c in enumerate(conns, 1):
-            if not isinstance(c, dict) or set(c) != {"from", "to"}:
-                raise NetworkError(f"{where}: connection {n} needs exactly from and to")
-            net.connect(c["from"], c["to"])
+            if not isinstance(c, dict) or not {"from", "to"} <= set(c) <= {
+                    "from", "to", "factor", "offset"}:
+                raise NetworkError(f"{where}: connection {n} needs exactly from and to "
+                                   "(and, for a Real wire, factor and offset if any)")
+            net.connect(c["from"], c["to"], *(
+                _number(c.get(k, d), f"{where}: connection {n}: {k}")
+                for k, d in (("factor", 1.0), ("offset", 0.0))))
         for name in data:
             if name in known - {"name", "experiment", "blocks", "connections"}:
                 net.annotations[name] = annotation_kind(name).from_table(data[name], where)

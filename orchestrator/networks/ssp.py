@@ -225,9 +225,12 @@ def _ssd_tree(net: Network, sched, members) -> ET.Element:
         for c in net.connections:
             si, sv = c.src.split(".", 1)
             di, dv = c.dst.split(".", 1)
-            ET.SubElement(cons, _q("ssd:Connection"), {
+            con = ET.SubElement(cons, _q("ssd:Connection"), {
                 "startElement": si, "startConnector": sv,
                 "endElement": di, "endConnector": dv})
+            if c.transformed:
+                ET.SubElement(con, _q("ssc:LinearTransformation"),
+                              {"factor": _num(c.factor), "offset": _num(c.offset)})
     if net.annotations:
         anns = ET.SubElement(system, _q("ssd:Annotations"))
         for name, value in net.annotations.items():
@@ -413,8 +416,8 @@ def _load_ssd(files, step: Optional[float] = None) -> Network:
         net.add(name, files.fmu(attribute(el, "source", cwhere), cwhere), **params)
         declared[name] = {c.get("name"): c.get("kind")
                           for c in el.findall("ssd:Connectors/ssd:Connector", NS)}
-    for src, dst in _wires(links, declared, where):
-        net.connect(src, dst)
+    for src, dst, factor, offset in _wires(links, declared, where):
+        net.connect(src, dst, factor, offset)
     net.annotations = _annotations(system, where)
     net.experiment = _experiment(root, where, step)
     net.stepping, net.algebraic_loops = _run_annotation(root, where)
@@ -465,12 +468,30 @@ def _flatten(system: ET.Element, files, where: str, path: Tuple[str, ...]):
             else:
                 ends.append((path, element, connector))
         shown = [".".join(x for x in (*e[0], e[1], e[2]) if x) for e in ends]
-        if c.find("ssc:LinearTransformation", NS) is not None or \
-                c.find("ssd:LinearTransformation", NS) is not None:
-            raise NetworkError(f"{cw} ({shown[0]} -> {shown[1]}): transformations on "
-                               "connections are not supported")
-        links.append((ends[0], ends[1], cw))
+        links.append((ends[0], ends[1], cw, _transform(c, ends, f"{cw} ({shown[0]} -> "
+                                                           f"{shown[1]})")))
     return comps, links
+
+
+def _transform(c: ET.Element, ends, where: str) -> Tuple[float, float]:
+    """``(factor, offset)`` of a connection's ``ssc:LinearTransformation`` (``(1, 0)``
+    without one); other transformations are refused, and one on a system's own
+    connector (it would have to follow the signal through the system)."""
+    found = [t for t in c if _local(t.tag).endswith("Transformation")]
+    if not found:
+        return 1.0, 0.0
+    t = found[0]
+    if t.tag != _q("ssc:LinearTransformation"):
+        uri = t.tag[1:].split("}", 1)[0] if t.tag.startswith("{") else ""
+        prefix = next((p for p, u in NS.items() if u == uri), "")
+        shown = f"{prefix}:{_local(t.tag)}" if prefix else _local(t.tag)
+        raise NetworkError(f"{where}: <{shown}> on a connection is not supported; only "
+                           "ssc:LinearTransformation on Real connectors")
+    if any(e[1] is None for e in ends):
+        raise NetworkError(f"{where}: a transformation on a system's own connector is not "
+                           "supported; put it on a connection between components")
+    return (_float(t.get("factor", "1"), f"{where}: factor"),
+            _float(t.get("offset", "0"), f"{where}: offset"))
 
 
 def _system_parameters(system, path, comps, files, where) -> None:
@@ -499,8 +520,10 @@ def _wires(links, declared, where):
             x = parent[x]
         return x
 
-    shown, first = {}, {}
-    for k, (a, b, cw) in enumerate(links):
+    shown, first, transform = {}, {}, {}
+    for k, (a, b, cw, tf) in enumerate(links):
+        if tf != (1.0, 0.0):
+            transform[frozenset((a, b))] = tf
         for e in (a, b):
             shown.setdefault(e, cw)
             first.setdefault(e, k)
@@ -528,9 +551,12 @@ def _wires(links, declared, where):
         if len(srcs) > 1:
             raise NetworkError(f"{shown[ends[0]]}: {', '.join(srcs)} all drive one signal; "
                                "an input takes exactly one source")
-        out += [(k, srcs[0], d) for k, d in dsts] if srcs else []
+        ends_of = {f"{'_'.join(e[0] + (e[1],))}.{e[2]}": e for e in units}
+        out += [(k, srcs[0], d, transform.get(frozenset((ends_of[srcs[0]], ends_of[d])),
+                                              (1.0, 0.0)))
+                for k, d in dsts] if srcs else []
     # in the order of the connections that reach each input
-    return [(src, dst) for _, src, dst in sorted(out, key=lambda w: w[0])]
+    return [(src, dst, *tf) for _, src, dst, tf in sorted(out, key=lambda w: w[0])]
 
 
 def _parameters(el: ET.Element, comp: str, where: str, files) -> Dict[str, object]:
@@ -630,8 +656,8 @@ def _experiment(root: ET.Element, where: str, given: Optional[float] = None) -> 
     if step is None and given is not None:
         e.step = given
     elif step is None:
-        log.warning("%s: no step (no osp:FixedStepAlgorithm baseStepSize in "
-                    "ssd:DefaultExperiment); using %s s: give one with --step", where, e.step)
+        log.warning("%s: no osp:FixedStepAlgorithm step in ssd:DefaultExperiment; "
+                    "using %s s: give one with --step", where, e.step)
     else:
         e.step = step
     return e

@@ -63,6 +63,8 @@ class Schedule:
     unconnected: List[str]
     parameters: Dict[str, Dict[str, object]]          # typed values per instance
     loops: List[Loop] = field(default_factory=list)
+    #: (inst, input) -> (factor, offset) of the wires that transform a Real value
+    transforms: Dict[Tuple[str, str], Tuple[float, float]] = field(default_factory=dict)
 
     @property
     def outputs(self) -> Dict[str, List[str]]:
@@ -184,6 +186,10 @@ def _check_wires(net: Network, interfaces: Dict[str, Interface]):
             raise NetworkError(f"{where}: {c.src} is {src.type} and {c.dst} is {dst.type}; a "
                                "wire joins variables of one type (Enumeration and Integer "
                                "also join); convert in a block between them")
+        if c.transformed and not (src.type == dst.type == "Real"):
+            raise NetworkError(f"{where}: a linear transformation (factor {c.factor!r}, "
+                               f"offset {c.offset!r}) needs two Real variables; {c.src} is "
+                               f"{src.type} and {c.dst} is {dst.type}")
         sources[(di, dv)] = (si, sv)
     return sources
 
@@ -339,8 +345,10 @@ def plan(net: Network, interfaces: Dict[str, Interface],
                      if (n, i) in sources and i not in done_sets[n]) for n in names}
     unconnected = [f"{n}.{i}" for n in names for i in interfaces[n].inputs
                    if (n, i) not in sources]
+    transforms = {split_ref(c.dst, "")[:2]: (c.factor, c.offset)
+                  for c in net.connections if c.transformed}
     return Schedule(names, interfaces, columns, string_columns, sources, phases, late,
-                    unconnected, typed, loops)
+                    unconnected, typed, loops, transforms)
 
 
 def _cycle_text(comp: List[int], succ, keys) -> str:

@@ -137,7 +137,10 @@ class Values:
                 cols = [self.str[f"{s}.{o}"] for s, o in srcs]
             else:
                 cols = [self.num[f"{s}.{o}"] for s, o in srcs]
-            if direct is not None and typ == "Real" and not zero:
+            tf = self.sched.transforms
+            transform = ([tf.get((unit.name, i), (1.0, 0.0)) for i in ins]
+                         if typ == "Real" and any((unit.name, i) in tf for i in ins) else None)
+            if direct is not None and typ == "Real" and not zero and transform is None:
                 call = direct(ins, self.yc, cols)
             else:
                 set_, buf = unit.writer(typ, ins)
@@ -146,17 +149,30 @@ class Values:
                 elif typ == "String":
                     call = self._push_strings(set_, buf, cols)
                 else:
-                    call = self._push(set_, buf, cols, typ != "Real")
+                    call = self._push(set_, buf, cols, typ != "Real", transform)
             calls.append((call, unit, what))
         return calls
 
-    def _push(self, set_, bc, cols, integral):
+    def _push(self, set_, bc, cols, integral, transform=None):
         """Gather ``y[cols]`` into ``bc`` through ctypes (faster than ``np.take`` on
-        the few values one unit takes); set them unless unchanged, compared bit for
-        bit (so ``-0.0`` after ``0.0`` and every NaN count as changes)."""
+        the few values one unit takes), each through its wire's ``(factor, offset)``
+        where ``transform`` gives them (``offset + factor * y``, as libcosim computes
+        it); set them unless unchanged, compared bit for bit (so ``-0.0`` after ``0.0``
+        and every NaN count as changes)."""
         yc, skipped, last = self.yc, self.skipped, [None]
         pick = operator.itemgetter(*cols)
-        if integral:
+        if transform is not None:
+            moved = [(j, c) for j, (c, t) in enumerate(zip(cols, transform))
+                     if t == (1.0, 0.0)]                 # bit for bit, -0.0 included
+            terms = [(j, c, f, o) for j, (c, (f, o)) in enumerate(zip(cols, transform))
+                     if (f, o) != (1.0, 0.0)]
+
+            def gather():
+                for j, c in moved:
+                    bc[j] = yc[c]
+                for j, c, f, o in terms:
+                    bc[j] = o + f * yc[c]
+        elif integral:
             def gather():
                 v = pick(yc)
                 bc[:] = [int(x) for x in v] if len(cols) > 1 else [int(v)]
