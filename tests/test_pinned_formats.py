@@ -1090,19 +1090,20 @@ def test_fmpys_parameter_set_names_each_parameter_by_its_component_at_a_dot():
     pset = fmpy_parameter_set(net)
     assert pset.name == "formation-cosim"
     got = [(p.name, p.type, p.value) for p in pset.parameters]
+    # String parameters are left out: fmpy 0.3.32 sets no String (issue 25, case 5)
     assert got == [("i.d", "Real", 0.1), ("i.flag", "Boolean", True), ("i.n", "Integer", 3),
-                   ("i.s", "String", "text"), ("i_ctrl.k1", "Real", 0.5)]
-    assert [type(p.value) for p in pset.parameters] == [float, bool, int, str, float]
+                   ("i_ctrl.k1", "Real", 0.5)]
+    assert [type(p.value) for p in pset.parameters] == [float, bool, int, float]
     names = [p.name for p in pset.parameters]
     # what fmpy asks: does the name start with the component's name?
-    assert [n.startswith("i") for n in names] == [True, True, True, True, False]
-    assert [n.startswith("i_ctrl") for n in names] == [False] * 4 + [True]
-    assert [n.startswith("i.") for n in names] == [False] * 5   # "i.." is asked
+    assert [n.startswith("i") for n in names] == [True, True, True, False]
+    assert [n.startswith("i_ctrl") for n in names] == [False] * 3 + [True]
+    assert [n.startswith("i.") for n in names] == [False] * 4   # "i.." is asked
     # the rest of str.startswith as str has it: a start index, a tuple of prefixes
     assert names[0].startswith("d", 2) and not names[0].startswith("i", 1)
-    assert names[4].startswith(("x", "i_")) and not names[4].startswith(("x", "y"))
+    assert names[3].startswith(("x", "i_")) and not names[3].startswith(("x", "y"))
     assert names[0].startswith("i.", 0, 2) and not names[0].startswith("i.d", 0, 2)
-    assert str(names[4]) == "i_ctrl.k1"
+    assert str(names[3]) == "i_ctrl.k1"
 
 
 # -- the schedule on interfaces written by hand ----------------------------------------

@@ -243,7 +243,7 @@ def test_an_ssd_without_a_step_says_so_in_one_line_naming_step(ref, tmp_path, ca
     ssd.write_text(text[:a] + text[b:])
     code, _, err = run_cli(capsys, "run", folder, "--quiet", "--out", tmp_path / "o")
     lines = [r.getMessage() for r in caplog.records if "FixedStepAlgorithm step" in r.getMessage()]
-    assert code == 0 and len(lines) == 1 and "give one with --step" in lines[0], err
+    assert code == 0 and len(lines) == 1 and "(change it with --step)" in lines[0], err
     assert "\n" not in lines[0]
     caplog.clear()
     code, text, _ = run_cli(capsys, "run", folder, "--quiet", "--step", "0.1", "--out",

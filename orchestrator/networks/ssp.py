@@ -112,11 +112,9 @@ def export_ssp(net: Network, out: Path, fmu_dir: Optional[Path] = None,
                                     "write into it")
     else:
         if out.suffix.lower() != ".ssp":
-            raise NetworkError(f"{out}: an SSP file must end in .ssp (or give --unpacked "
-                               "to write a folder)")
+            raise NetworkError(f"{out}: an SSP file must end in .ssp")
         if out.is_dir():
-            raise NetworkError(f"{out}: is a folder; give the path of the .ssp file to "
-                               "write, or --unpacked to write into the folder")
+            raise NetworkError(f"{out}: is a folder; give the path of the .ssp file to write")
         if out.exists() and not force:
             raise OutputExistsError(f"{out}: the file exists; pass --force to overwrite it")
     with check_network(net, fmu_dir, net.algebraic_loops or "refuse") as checked:
@@ -656,8 +654,8 @@ def _experiment(root: ET.Element, where: str, given: Optional[float] = None) -> 
     if step is None and given is not None:
         e.step = given
     elif step is None:
-        log.warning("%s: no osp:FixedStepAlgorithm step in ssd:DefaultExperiment; "
-                    "using %s s: give one with --step", where, e.step)
+        log.warning("%s: no osp:FixedStepAlgorithm step; using %s s (change it with "
+                    "--step)", where, e.step)
     else:
         e.step = step
     return e
@@ -682,7 +680,7 @@ def fmpy_parameter_set(net: Network):
     by their value). fmpy 0.3.32 sets no String variable ("Unsupported type:
     String"): String parameters are left out, with one line saying so."""
     from fmpy.ssp.ssd import Parameter, ParameterSet
-    pset = ParameterSet(name=PARAMETER_SET)
+    pset = ParameterSet(name="formation-cosim")
     strings = [f"{n}.{p}" for n, b in net.blocks.items() for p, v in b.parameters.items()
                if isinstance(v, str)]
     if strings:
