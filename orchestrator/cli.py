@@ -340,6 +340,8 @@ STEPPING_HELP = ("zero-delay: every unit's outputs at t_k in feed-through order,
                  "network's file says (an SSD exported with --stepping, an OSP structure's "
                  "fixedStep algorithm: jacobi), else zero-delay")
 
+FMU_DIR_HELP = "folder of built FMUs (default: build them into fmus/build)"
+
 
 def run_choices(p, said: str = "") -> None:
     """``--algebraic-loops`` and ``--stepping``, whose defaults are the network's own
@@ -348,7 +350,6 @@ def run_choices(p, said: str = "") -> None:
                    help=said + LOOPS_HELP)
     p.add_argument("--stepping", choices=["zero-delay", "jacobi", "jacobi-zero-start"],
                    default=None, help=said + STEPPING_HELP)
-FMU_DIR_HELP = "folder of built FMUs (default: build them into fmus/build)"
 
 
 def _version() -> str:
@@ -433,7 +434,8 @@ def build_parser() -> argparse.ArgumentParser:
                             "as the variable, e.g. k=2 (repeatable; fmpy simulate's "
                             "--start-values)")
 
-    r = sub.add_parser("run", help="run a network (a preset, a .toml, an SSP) or one FMU",
+    r = sub.add_parser("run", help="run a network (a preset, a .toml, an SSP, an OSP "
+                       "structure) or one FMU",
                        description="Run a network. " + PRESETS_HELP + " Without --out, "
                        "each run gets a new folder results/NAME[-DIGEST][-N]/ (NAME: "
                        "network and controller; DIGEST: a short hash of the options that "
@@ -442,7 +444,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a preset (kinematic, disturbed, disturbed-as-printed, v6, dynamic, "
                         "dynamic-saturated, delayed-link, lossy-link, obstacles), a "
                         "formation file, a network .toml, an SSP system (an .ssp, a "
-                        "bare .ssd, a folder holding SystemStructure.ssd) or one .fmu "
+                        "bare .ssd, a folder holding SystemStructure.ssd), an OSP "
+                        "OspSystemStructure.xml (or its folder) or one .fmu "
                         "(a network of one: its DefaultExperiment's stop and step unless "
                         "--stop/--step say otherwise, in fmpy simulate's rules where it "
                         "has none; every output recorded)")
@@ -520,7 +523,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     x = sub.add_parser("export-ssp", help="write a network as an SSP 1.0 archive")
     x.add_argument("network", metavar="NETWORK_OR_PRESET",
-                   help="a preset, a formation file, a .toml, an SSP system or an .fmu")
+                   help="a preset, a formation file, a .toml, an SSP system, an "
+                        "OspSystemStructure.xml or an .fmu")
     x.add_argument("out", metavar="OUT.ssp|DIR",
                    help="the archive to write (the FMUs go inside), or with --unpacked "
                         "the folder")
@@ -548,8 +552,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("info", help="variables of an FMU, or wires and order of a network")
     i.add_argument("target", metavar="FMU_OR_NETWORK",
-                   help="an .fmu, a built-in block (Sbsmc ...), a preset, a .toml or an "
-                        "SSP system (.ssp, .ssd, a folder holding SystemStructure.ssd)")
+                   help="an .fmu, a built-in block (Sbsmc ...), a preset, a .toml, an "
+                        "SSP system (.ssp, .ssd, a folder holding SystemStructure.ssd) or "
+                        "an OspSystemStructure.xml")
     i.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
     i.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
                    help=LOOPS_HELP)
@@ -558,7 +563,7 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="validate a network and its FMUs")
     v.add_argument("network", metavar="NETWORK",
                    help="a preset, a .toml, an SSP system (.ssp, .ssd, a folder holding "
-                        "SystemStructure.ssd) or an .fmu")
+                        "SystemStructure.ssd), an OspSystemStructure.xml or an .fmu")
     v.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
     v.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
                    help=LOOPS_HELP)

@@ -345,7 +345,7 @@ def plan(net: Network, interfaces: Dict[str, Interface],
                      if (n, i) in sources and i not in done_sets[n]) for n in names}
     unconnected = [f"{n}.{i}" for n in names for i in interfaces[n].inputs
                    if (n, i) not in sources]
-    transforms = {split_ref(c.dst, "")[:2]: (c.factor, c.offset)
+    transforms = {split_ref(c.dst, "connection"): (c.factor, c.offset)
                   for c in net.connections if c.transformed}
     return Schedule(names, interfaces, columns, string_columns, sources, phases, late,
                     unconnected, typed, loops, transforms)
