@@ -188,8 +188,12 @@ def _load(args):
     if start and not is_fmu(args.network):
         raise NetworkError(f"--start {start[0]}: --start gives the start values of one "
                            ".fmu; in a network use --set INSTANCE.PARAM=VALUE")
+    input_file = getattr(args, "input", None)
+    if input_file is not None and not is_fmu(args.network):
+        raise NetworkError(f"--input {input_file}: an input file drives the inputs of one "
+                           ".fmu; in a network wire a block to them")
     net = load_network(args.network, args.controller, stop=getattr(args, "stop", None),
-                       step=getattr(args, "step", None))
+                       step=getattr(args, "step", None), input_file=input_file)
     for text in start:
         name, value = parse_start(text, parse_value)
         next(iter(net.blocks.values())).parameters[name] = value
@@ -450,6 +454,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "--stop/--step say otherwise, in fmpy simulate's rules where it "
                         "has none; every output recorded)")
     common(r)
+    r.add_argument("--input", type=Path, default=None, metavar="FILE.csv",
+                   help="inputs of one .fmu from fmpy's input file (a time column, one "
+                        "column per input), applied as fmpy simulate applies it: Real "
+                        "inputs of continuous variability interpolated linearly at each "
+                        "communication point (the value after the event at a repeated "
+                        "time), the others held from the last row at or before it, the "
+                        "first and last rows held outside the file; an event between two "
+                        "points of the grid is refused (fmpy steps to it)")
     r.add_argument("--backend", choices=["fmu", "inprocess"], default="fmu",
                    help=BACKEND_HELP)
     r.add_argument("--out", "--output-dir", dest="out",

@@ -80,3 +80,55 @@ def test_start_is_refused_for_a_network_and_a_bad_start_names_the_variable(ref, 
                            "--out", tmp_path / "d")
     assert code == 2 and "parameter 'k'" in err and "give a number" in err
     assert len(err.strip().splitlines()) == 1
+
+
+INPUT = """time,Float64_continuous_input,Float64_discrete_input,Int32_input,Boolean_input
+0,3,3,1,0
+1,3,3,1,0
+1,2,2,1,1
+2,3,3,5,1
+3,3.5,3,2,0
+"""
+
+
+def test_run_with_fmpys_input_file_equals_fmpy_simulate_bit_for_bit(ref, tmp_path, capsys):
+    """Interpolated Real, held discrete Real, Integer and Boolean inputs, an event (a
+    repeated time) and changes of discrete values: every output as fmpy's."""
+    from fmpy.util import read_csv
+    (tmp_path / "in.csv").write_text(INPUT)
+    code, text, err = run_cli(capsys, "run", ref["Feedthrough"], "--input", tmp_path / "in.csv",
+                              "--stop", "4", "--step", "0.1", "--out", tmp_path / "o",
+                              "--quiet")
+    assert code == 0 and "40 steps" in text, err
+    names, rows = read_results(tmp_path / "o" / "results.csv")
+    want = fmpy_rows(ref["Feedthrough"], input=read_csv(str(tmp_path / "in.csv")),
+                     stop_time=4.0, output_interval=0.1)
+    assert np.array_equal(rows[:, 0], want["time"])
+    for name in want.dtype.names[1:]:
+        got = rows[:, names.index(f"Feedthrough.{name}")]
+        assert np.array_equal(got, want[name].astype(float)), name
+    moving = rows[:, names.index("Feedthrough.Float64_continuous_output")]
+    assert len(set(moving)) > 5
+    assert set(rows[:, names.index("Feedthrough.Int32_output")]) == {1.0, 2.0, 5.0}
+
+
+@pytest.mark.parametrize("edit,message", [
+    (lambda t: t.replace("1,2,2,1,1", "1.05,2,2,1,1").replace("1,3,3,1,0\n", "1.05,3,3,1,0\n"),
+     "an input event at t = 1.05 s falls between the communication points"),
+    (lambda t: t.replace("Int32_input", "Int32_output"),
+     "column 'Int32_output' is not an input of the FMU"),
+    (lambda t: t.replace("time,", "t,"), "the first column is 't'"),
+])
+def test_an_input_file_this_master_would_not_apply_as_fmpy_is_refused_in_one_line(
+        ref, tmp_path, capsys, edit, message):
+    (tmp_path / "in.csv").write_text(edit(INPUT))
+    code, _, err = run_cli(capsys, "run", ref["Feedthrough"], "--input", tmp_path / "in.csv",
+                           "--stop", "4", "--step", "0.1", "--quiet", "--out", tmp_path / "o")
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_input_is_refused_for_a_network(tmp_path, capsys):
+    (tmp_path / "in.csv").write_text(INPUT)
+    code, _, err = run_cli(capsys, "run", "kinematic", "--input", tmp_path / "in.csv",
+                           "--quiet", "--out", tmp_path / "k")
+    assert code == 2 and "in a network wire a block to them" in err

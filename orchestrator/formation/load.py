@@ -16,11 +16,13 @@ __all__ = ["load_network"]
 
 
 def load_network(arg: str, controller: Optional[str] = None, *,
-                 stop: Optional[float] = None, step: Optional[float] = None):
+                 stop: Optional[float] = None, step: Optional[float] = None,
+                 input_file: Optional[Path] = None):
     """A preset, a formation file, a ``.toml`` network, an SSP system or one FMU; with
     ``controller`` (a key such as ``sbsmc`` or any block reference) for every follower.
     ``stop`` and ``step`` are the user's, where the file has none (an FMU's default
-    step depends on the stop: ``networks.single_fmu.default_experiment``)."""
+    step depends on the stop: ``networks.single_fmu.default_experiment``);
+    ``input_file``: fmpy's input file of one FMU."""
     # imported here, not at the top: the CLI imports this module at its start-up, and
     # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
@@ -53,7 +55,7 @@ def load_network(arg: str, controller: Optional[str] = None, *,
         raise NetworkError(f"{arg}: a folder holding neither {SSD_NAME} (an unpacked SSP) "
                            f"nor {OSP_FILE} (an OSP system structure)")
     elif is_fmu(arg):
-        net = fmu_network(path, stop=stop)
+        net = fmu_network(path, stop=stop, step=step, input_file=input_file)
     else:
         raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
                            f"file, an .ssp archive, an .ssd, a folder holding {SSD_NAME}, "

@@ -227,6 +227,9 @@ class Network:
     #: None for the run's defaults; the command line's options override them
     stepping: Optional[str] = None
     algebraic_loops: Optional[str] = None
+    #: inputs set from a table of time points rather than wires, by instance: fmpy's
+    #: input file (``networks.single_fmu.read_input``), as fmpy's ``Input`` applies it
+    input_signals: Dict[str, object] = field(default_factory=dict)
 
     def run_choice(self, key: str, given: Optional[str], default: str) -> str:
         """``given`` (a command-line option) if any, else the network's own
@@ -275,7 +278,8 @@ class Network:
                     for k, b in self.blocks.items()},
             connections=list(self.connections), experiment=Experiment(**vars(self.experiment)),
             annotations=copy.deepcopy(self.annotations), name=self.name, base=self.base,
-            stepping=self.stepping, algebraic_loops=self.algebraic_loops)
+            stepping=self.stepping, algebraic_loops=self.algebraic_loops,
+            input_signals=dict(self.input_signals))
 
     # -- TOML ------------------------------------------------------------------------
     def to_dict(self) -> dict:

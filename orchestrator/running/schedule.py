@@ -65,6 +65,9 @@ class Schedule:
     loops: List[Loop] = field(default_factory=list)
     #: (inst, input) -> (factor, offset) of the wires that transform a Real value
     transforms: Dict[Tuple[str, str], Tuple[float, float]] = field(default_factory=dict)
+    #: inst -> (signals, inputs) set from a table of time points (fmpy's input file,
+    #: ``Network.input_signals``), not from wires
+    tables: Dict[str, Tuple[object, Tuple[str, ...]]] = field(default_factory=dict)
 
     @property
     def outputs(self) -> Dict[str, List[str]]:
@@ -343,12 +346,31 @@ def plan(net: Network, interfaces: Dict[str, Interface],
         phases.append(phase)
     late = {n: tuple(i for i in interfaces[n].inputs
                      if (n, i) in sources and i not in done_sets[n]) for n in names}
+    tables = _tables(net, interfaces, sources)
     unconnected = [f"{n}.{i}" for n in names for i in interfaces[n].inputs
-                   if (n, i) not in sources]
+                   if (n, i) not in sources and i not in tables.get(n, ((), ()))[1]]
     transforms = {split_ref(c.dst, "connection"): (c.factor, c.offset)
                   for c in net.connections if c.transformed}
     return Schedule(names, interfaces, columns, string_columns, sources, phases, late,
-                    unconnected, typed, loops, transforms)
+                    unconnected, typed, loops, transforms, tables)
+
+
+def _tables(net: Network, interfaces: Dict[str, Interface], sources):
+    """The inputs each instance takes from its table (``Network.input_signals``):
+    inputs of the unit that no wire drives."""
+    out = {}
+    for name, signals in net.input_signals.items():
+        if name not in interfaces:
+            raise NetworkError(f"input signals for {name!r}: no such instance")
+        cols = tuple(signals.dtype.names[1:])
+        for col in cols:
+            if col not in interfaces[name].inputs:
+                raise NetworkError(f"input signals of {name!r}: {col!r} is not an input")
+            if (name, col) in sources:
+                raise NetworkError(f"input signals of {name!r}: {name}.{col} also has a "
+                                   "wire; an input takes one source")
+        out[name] = (signals, cols)
+    return out
 
 
 def _cycle_text(comp: List[int], succ, keys) -> str:

@@ -215,6 +215,54 @@ class Values:
             return set_()
         return push
 
+    # -- inputs from a table ----------------------------------------------------------
+    def table_writes(self, unit, signals, names: Sequence[str],
+                     after_event: bool) -> List[Call]:
+        """Set the inputs ``names`` of ``unit`` from ``signals`` (fmpy's input array)
+        at the time point ``now``, as fmpy's ``Input.apply`` does, through its own
+        ``Input.interpolate``: a Real input of continuous variability interpolated,
+        the others held; ``after_event``: the value after an event at ``now``."""
+        itf, calls = unit.interface, []
+        t = signals[signals.dtype.names[0]]
+        for typ, ins in _group(names, itf.inputs).items():
+            for continuous in (True, False):
+                group = [i for i in ins if continuous == (
+                    itf.inputs[i].type == "Real"
+                    and itf.inputs[i].variability not in ("discrete", "tunable"))]
+                if not group:
+                    continue
+                table = np.asarray(np.stack([signals[i] for i in group]),
+                                   dtype=np.float64 if typ == "Real" else np.int32)
+                set_, buf = unit.writer(typ, group)
+                calls.append((self._apply(set_, buf, t, table, not continuous,
+                                          after_event), unit, f"fmi2Set{typ}"))
+        return calls
+
+    def _apply(self, set_, buf, t, table, discrete, after_event):
+        from fmpy.simulation import Input
+        now = self.now
+
+        def apply():
+            values, _ = Input.interpolate(time=now[0], t=t, table=table,
+                                          discrete=discrete, after_event=after_event)
+            buf[:] = values.tolist()
+            return set_()
+        return apply
+
+    def with_tables(self, calls: "Calls", units) -> "Calls":
+        """``calls`` with the schedule's tables applied as fmpy's ``simulate_fmu``
+        applies its input: at ``t_0`` before the initialization's reads, and at every
+        ``t_k`` after the row is read, before the step."""
+        if not self.sched.tables:
+            return calls
+        def writes(after):
+            return [c for n, (signals, names) in self.sched.tables.items()
+                    for c in self.table_writes(units[n], signals, names, after)]
+        step = writes(True)
+        return Calls(writes(False) + calls.init, calls.read_first, calls.read,
+                     calls.advance_first + step, calls.advance + writes(True),
+                     calls.per_step + len(step))
+
     # -- a schedule's visits -----------------------------------------------------------
     def visit(self, unit, v: Visit) -> List[Call]:
         return self.writes(unit, v.sets) + self.reads(unit, v.gets)
@@ -263,8 +311,9 @@ class ZeroDelay:
     def bind(self, sched: Schedule, values: Values, units) -> Calls:
         read = values.zero_delay(units)
         advance = [c for n in sched.names for c in values.writes(units[n], sched.late[n])]
-        return Calls(values.zero_delay(units), read, read, advance, advance,
-                     len(read) + len(advance) + len(sched.names))
+        return values.with_tables(Calls(values.zero_delay(units), read, read, advance,
+                                        advance, len(read) + len(advance) + len(sched.names)),
+                                  units)
 
 
 class Jacobi:
@@ -280,8 +329,9 @@ class Jacobi:
                   for c in values.writes(units[n], sched.connected_inputs(n), zero=True)]
                  if self.zero_start else advance)
         # y at t_0 is the initialization's: nothing to read before the first row
-        return Calls(values.zero_delay(units), [], read, first, advance,
-                     len(read) + len(advance) + len(sched.names))
+        return values.with_tables(Calls(values.zero_delay(units), [], read, first, advance,
+                                        len(read) + len(advance) + len(sched.names)),
+                                  units)
 
 
 class JacobiZeroStart(Jacobi):
