@@ -182,15 +182,37 @@ def default_out_dir(net, args, root: Path = Path("results")) -> Path:
     raise NetworkError(f"{root / base}: 9999 earlier runs of this kind; pass --out")
 
 
+def _load(args):
+    """The network the command names, with ``--start`` (one FMU's start values) and
+    the options of ``_apply_options``."""
+    from .networks.single_fmu import is_fmu, parse_start
+    start = getattr(args, "start", None) or []
+    if start and not is_fmu(args.network):
+        raise NetworkError(f"--start {start[0]}: --start gives the start values of one "
+                           ".fmu; in a network use --set INSTANCE.PARAM=VALUE")
+    input_file = getattr(args, "input", None)
+    if input_file is not None and not is_fmu(args.network):
+        raise NetworkError(f"--input {input_file}: an input file drives the inputs of one "
+                           ".fmu; in a network wire a block to them")
+    net = load_network(args.network, args.controller, stop=getattr(args, "stop", None),
+                       step=getattr(args, "step", None), input_file=input_file)
+    for text in start:
+        name, value = parse_start(text, parse_value)
+        next(iter(net.blocks.values())).parameters[name] = value
+    return _apply_options(net, args)
+
+
 def cmd_run(args) -> int:
     from .running.job import OutputOptions, run_into
     from .running.master import RunOptions
     from .analysis.plots import FORMATION_FILE, formation_info, formation_json
-    net = _apply_options(load_network(args.network, args.controller), args)
+    net = _load(args)
     limits = dict(parse_limit(x) for x in args.limit or [])
     opts = RunOptions(backend=args.backend, fmu_dir=args.fmu_dir,
-                      algebraic_loops=args.algebraic_loops,
-                      step_timeout=args.step_timeout, stepping=args.stepping,
+                      algebraic_loops=net.run_choice("algebraic_loops",
+                                                     args.algebraic_loops, "refuse"),
+                      step_timeout=args.step_timeout,
+                      stepping=net.run_choice("stepping", args.stepping, "zero-delay"),
                       limits=limits, on_limit=args.on_limit, isolate=args.isolate)
     opts.check()
     output = OutputOptions(variables=args.output_variables or [],
@@ -241,8 +263,11 @@ def cmd_animate(args) -> int:
 
 def cmd_export_ssp(args) -> int:
     from .networks.ssp import export_ssp
-    net = _apply_options(load_network(args.network, args.controller), args)
-    out = export_ssp(net, Path(args.out), fmu_dir=args.fmu_dir, force=args.force)
+    net = _load(args)
+    net.algebraic_loops = net.run_choice("algebraic_loops", args.algebraic_loops, None)
+    net.stepping = net.run_choice("stepping", args.stepping, None)
+    out = export_ssp(net, Path(args.out), fmu_dir=args.fmu_dir, force=args.force,
+                     unpacked=args.unpacked)
     print(f"{net.name}: {len(net.blocks)} components, {len(net.connections)} connections "
           f"-> {out}")
     return 0
@@ -263,7 +288,10 @@ def cmd_info(args) -> int:
     if target.lower().endswith(".fmu") or registry.is_block_ref(target):
         lines = fmu_info_lines(target, args.fmu_dir)
     else:
-        lines = network_info_lines(load_network(target), args.fmu_dir, args.algebraic_loops)
+        net = load_network(target)
+        lines = network_info_lines(net, args.fmu_dir, net.run_choice(
+            "algebraic_loops", args.algebraic_loops, "refuse"),
+            net.run_choice("stepping", None, "zero-delay"))
     print("\n".join(lines))
     return 0
 
@@ -271,7 +299,8 @@ def cmd_info(args) -> int:
 def cmd_validate(args) -> int:
     from .running.inspect import validate
     net = load_network(args.network)
-    warnings, line = validate(net, args.fmu_dir, args.algebraic_loops)
+    warnings, line = validate(net, args.fmu_dir, net.run_choice(
+        "algebraic_loops", args.algebraic_loops, "refuse"))
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     print(f"{args.network}: {line}")
@@ -308,8 +337,25 @@ PRESETS_HELP = ("Presets: kinematic (the paper's wedge of four robots on an eigh
 BACKEND_HELP = ("fmu (default): every block as an FMU through fmpy; inprocess: the same "
                 "blocks as plain Python objects, no FMI (the cross-check, and faster)")
 LOOPS_HELP = ("what to do with an algebraic loop (a cycle of feed-through outputs): "
-              "refuse it (default) or iterate it to a fixed point at each step")
+              "refuse it or iterate it to a fixed point at each step (default: what the "
+              "network's file says, else refuse)")
+STEPPING_HELP = ("zero-delay: every unit's outputs at t_k in feed-through order, no delay "
+                 "(docs/math.md, discrete-time semantics). jacobi: step all, then "
+                 "transfer values, as libcosim does; jacobi-zero-start: as fmpy's "
+                 "simulate_ssp does (inputs 0.0 in the first step). Default: what the "
+                 "network's file says (an SSD exported with --stepping, an OSP structure's "
+                 "fixedStep algorithm: jacobi), else zero-delay")
+
 FMU_DIR_HELP = "folder of built FMUs (default: build them into fmus/build)"
+
+
+def run_choices(p, said: str = "") -> None:
+    """``--algebraic-loops`` and ``--stepping``, whose defaults are the network's own
+    (``Network.run_choice``)."""
+    p.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
+                   help=said + LOOPS_HELP)
+    p.add_argument("--stepping", choices=["zero-delay", "jacobi", "jacobi-zero-start"],
+                   default=None, help=said + STEPPING_HELP)
 
 
 def _version() -> str:
@@ -389,8 +435,13 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
                        help="set one parameter, e.g. j_ctrl.k1=0.05 (repeatable)")
         p.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
+        p.add_argument("--start", action="append", metavar="NAME=VALUE",
+                       help="a parameter's start value when NETWORK is one .fmu, typed "
+                            "as the variable, e.g. k=2 (repeatable; fmpy simulate's "
+                            "--start-values)")
 
-    r = sub.add_parser("run", help="run a network (a preset, a .toml or an .ssp)",
+    r = sub.add_parser("run", help="run a network (a preset, a .toml, an SSP, an OSP "
+                       "structure) or one FMU",
                        description="Run a network. " + PRESETS_HELP + " Without --out, "
                        "each run gets a new folder results/NAME[-DIGEST][-N]/ (NAME: "
                        "network and controller; DIGEST: a short hash of the options that "
@@ -398,8 +449,21 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("network", metavar="NETWORK_OR_PRESET",
                    help="a preset (kinematic, disturbed, disturbed-as-printed, v6, dynamic, "
                         "dynamic-saturated, delayed-link, lossy-link, obstacles), a "
-                        "formation file, a network .toml or an .ssp")
+                        "formation file, a network .toml, an SSP system (an .ssp, a "
+                        "bare .ssd, a folder holding SystemStructure.ssd), an OSP "
+                        "OspSystemStructure.xml (or its folder) or one .fmu "
+                        "(a network of one: its DefaultExperiment's stop and step unless "
+                        "--stop/--step say otherwise, in fmpy simulate's rules where it "
+                        "has none; every output recorded)")
     common(r)
+    r.add_argument("--input", type=Path, default=None, metavar="FILE.csv",
+                   help="inputs of one .fmu from fmpy's input file (a time column, one "
+                        "column per input), applied as fmpy simulate applies it: Real "
+                        "inputs of continuous variability interpolated linearly at each "
+                        "communication point (the value after the event at a repeated "
+                        "time), the others held from the last row at or before it, the "
+                        "first and last rows held outside the file; an event between two "
+                        "points of the grid is refused (fmpy steps to it)")
     r.add_argument("--backend", choices=["fmu", "inprocess"], default="fmu",
                    help=BACKEND_HELP)
     r.add_argument("--out", "--output-dir", dest="out",
@@ -408,15 +472,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true",
                    help="write into a non-empty --out folder, replacing its results")
     r.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    r.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
-                   help=LOOPS_HELP)
-    r.add_argument("--stepping", choices=["zero-delay", "jacobi", "jacobi-zero-start"],
-                   default="zero-delay",
-                   help="zero-delay (default): every unit's outputs at t_k in feed-through "
-                        "order, no delay (docs/math.md, discrete-time semantics). jacobi: "
-                        "step all, then transfer values, as libcosim does; "
-                        "jacobi-zero-start: as fmpy's simulate_ssp does (inputs 0.0 in the "
-                        "first step). For comparisons")
+    run_choices(r)
     r.add_argument("--limit", action="append", metavar="INSTANCE.OUTPUT=BOUND",
                    help="stop (or flag) when |output| exceeds BOUND, e.g. j_ctrl.e_L=2 "
                         "(repeatable; each follower's e_L is bound by 10 m by default)")
@@ -481,10 +537,18 @@ def build_parser() -> argparse.ArgumentParser:
 
     x = sub.add_parser("export-ssp", help="write a network as an SSP 1.0 archive")
     x.add_argument("network", metavar="NETWORK_OR_PRESET",
-                   help="kinematic, disturbed, disturbed-as-printed, a .toml or an .ssp")
-    x.add_argument("out", metavar="OUT.ssp", help="the archive to write (the FMUs go inside)")
+                   help="a preset, a formation file, a .toml, an SSP system, an "
+                        "OspSystemStructure.xml or an .fmu")
+    x.add_argument("out", metavar="OUT.ssp|DIR",
+                   help="the archive to write (the FMUs go inside), or with --unpacked "
+                        "the folder")
     common(x)
-    x.add_argument("--force", action="store_true", help="overwrite an existing file")
+    run_choices(x, "recorded in the SSD's annotation, which run reads back: ")
+    x.add_argument("--unpacked", action="store_true",
+                   help="write the SSP's files into the folder OUT (SystemStructure.ssd, "
+                        "resources/*.fmu) instead of an archive")
+    x.add_argument("--force", action="store_true",
+                   help="overwrite an existing file (write into a non-empty folder)")
     x.set_defaults(func=cmd_export_ssp)
 
     e = sub.add_parser("expand", help="write the network a formation file means (.toml or .ssp)")
@@ -502,16 +566,20 @@ def build_parser() -> argparse.ArgumentParser:
 
     i = sub.add_parser("info", help="variables of an FMU, or wires and order of a network")
     i.add_argument("target", metavar="FMU_OR_NETWORK",
-                   help="an .fmu, a built-in block (Sbsmc ...), a preset, a .toml or an .ssp")
+                   help="an .fmu, a built-in block (Sbsmc ...), a preset, a .toml, an "
+                        "SSP system (.ssp, .ssd, a folder holding SystemStructure.ssd) or "
+                        "an OspSystemStructure.xml")
     i.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
-    i.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
+    i.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
                    help=LOOPS_HELP)
     i.set_defaults(func=cmd_info)
 
     v = sub.add_parser("validate", help="validate a network and its FMUs")
-    v.add_argument("network", metavar="NETWORK", help="a preset, a .toml or an .ssp")
+    v.add_argument("network", metavar="NETWORK",
+                   help="a preset, a .toml, an SSP system (.ssp, .ssd, a folder holding "
+                        "SystemStructure.ssd), an OspSystemStructure.xml or an .fmu")
     v.add_argument("--fmu-dir", type=Path, default=None, help=FMU_DIR_HELP)
-    v.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default="refuse",
+    v.add_argument("--algebraic-loops", choices=["refuse", "iterate"], default=None,
                    help=LOOPS_HELP)
     v.set_defaults(func=cmd_validate)
 

@@ -607,9 +607,9 @@ def test_a_parameter_of_the_wrong_type_is_refused_naming_the_block():
 
 
 def test_the_ssd_of_a_typed_pair_is_the_one_pinned_and_reads_back_field_by_field(tmp_path):
-    # every connector with its type (Enumerations by their declared type), each
-    # component's parameter set with values of their own types, the connections, the
-    # step: tests/fixtures/typed_pair.ssd, one element a line. Read back, the same
+    # every connector with its type (an Enumeration as Integer, the unwired String
+    # outputs left out), one parameter set name for the system with values of their
+    # own types, the connections, the step: tests/fixtures/typed_pair.ssd, one element a line. Read back, the same
     # network, field by field.
     import xml.dom.minidom
     from pathlib import Path
@@ -629,6 +629,7 @@ def test_the_ssd_of_a_typed_pair_is_the_one_pinned_and_reads_back_field_by_field
     for name in net.blocks:
         back.blocks[name].fmu = net.blocks[name].fmu
     back.base = net.base
+    net.blocks["A"].parameters["level"] = 3    # an Enumeration is written by its value
     assert_same_network(back, net)
 
 
@@ -679,9 +680,16 @@ BAD_SSDS = {
                   ": no <ssd:System>"),
     "no-components": (_cut("<ssd:Elements>", "</ssd:Elements>"),
                       ": the system has no components"),
-    "nested-system": (_sub("<ssd:Elements>", '<ssd:Elements><ssd:System name="s"/>'),
-                      ": <ssd:System> inside ssd:Elements is not supported; flatten nested "
-                      "systems into one system of FMU components"),
+    # nested systems are read (issue 25, case 4); one that binds a parameter to no
+    # component inside it is refused
+    "nested-system": (_sub("<ssd:Elements>", (
+        '<ssd:Elements><ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding>'
+        '<ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>'
+        '<ssv:Parameter name="zz.k"><ssv:Real value="1"/></ssv:Parameter></ssv:Parameters>'
+        '</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
+        '</ssd:ParameterBindings></ssd:System>')),
+                      ": system 's': parameter 'zz.k' names no component inside the system "
+                      "(it holds none)"),
     "not-an-fmu": (_sub('type="application/x-fmu-sharedlibrary"', 'type="application/x-ssp"'),
                    _COMPONENT + "type 'application/x-ssp' is not supported; only FMUs "
                                 "(application/x-fmu-sharedlibrary)"),
@@ -707,10 +715,12 @@ BAD_SSDS = {
     "system-connector": (_first_connection(lambda c: c.replace(' endElement="B"', '')),
                          ": connection 1: connections to the system's own connectors are "
                          "not supported; connect components directly"),
-    "transformation": (_first_connection(lambda c: c[:-2] + '><ssc:LinearTransformation '
-                                         'factor="2"/></ssd:Connection>'),
-                       ": connection 1 (A.x -> B.u_r): transformations on connections are "
-                       "not supported"),
+    # a linear transformation is read (issue 25, case 4); the others are refused
+    "transformation": (_first_connection(lambda c: c[:-2] + '><ssc:IntegerMapping'
+                                         'Transformation/></ssd:Connection>'),
+                       ": connection 1 (A.x -> B.u_r): <ssc:IntegerMappingTransformation> on a "
+                       "connection is not supported; only ssc:LinearTransformation on Real "
+                       "connectors"),
 }
 
 
@@ -751,8 +761,9 @@ BAD_HAND = {
                          ": connection 1: <Connection> needs the attribute 'endConnector'"),
     "ssd-transformation": (_first_connection(lambda c: c[:-2] + '><ssd:LinearTransformation '
                                              'factor="2"/></ssd:Connection>'),
-                           ": connection 1 (p.x -> c.x): transformations on connections "
-                           "are not supported"),
+                           ": connection 1 (p.x -> c.x): <ssd:LinearTransformation> on a "
+                           "connection is not supported; only ssc:LinearTransformation on "
+                           "Real connectors"),
     "parameter-without-name": (_sub('<ssv:Parameter name="d">', '<ssv:Parameter>'),
                                _P + "<Parameter> needs the attribute 'name'"),
     "real-without-value": (_sub('<ssv:Real value="0.1"/>', '<ssv:Real/>'),
@@ -1066,6 +1077,7 @@ def test_the_ssd_of_a_formation_with_dotted_names_reads_back_field_by_field(tmp_
     back = load_ssp(out)
     for name in net.blocks:
         back.blocks[name].fmu = net.blocks[name].fmu
+    net.blocks["A"].parameters["level"] = 3    # an Enumeration is written by its value
     assert_same_network(back, net)
 
 
@@ -1078,19 +1090,20 @@ def test_fmpys_parameter_set_names_each_parameter_by_its_component_at_a_dot():
     pset = fmpy_parameter_set(net)
     assert pset.name == "formation-cosim"
     got = [(p.name, p.type, p.value) for p in pset.parameters]
+    # String parameters are left out: fmpy 0.3.32 sets no String (issue 25, case 5)
     assert got == [("i.d", "Real", 0.1), ("i.flag", "Boolean", True), ("i.n", "Integer", 3),
-                   ("i.s", "String", "text"), ("i_ctrl.k1", "Real", 0.5)]
-    assert [type(p.value) for p in pset.parameters] == [float, bool, int, str, float]
+                   ("i_ctrl.k1", "Real", 0.5)]
+    assert [type(p.value) for p in pset.parameters] == [float, bool, int, float]
     names = [p.name for p in pset.parameters]
     # what fmpy asks: does the name start with the component's name?
-    assert [n.startswith("i") for n in names] == [True, True, True, True, False]
-    assert [n.startswith("i_ctrl") for n in names] == [False] * 4 + [True]
-    assert [n.startswith("i.") for n in names] == [False] * 5   # "i.." is asked
+    assert [n.startswith("i") for n in names] == [True, True, True, False]
+    assert [n.startswith("i_ctrl") for n in names] == [False] * 3 + [True]
+    assert [n.startswith("i.") for n in names] == [False] * 4   # "i.." is asked
     # the rest of str.startswith as str has it: a start index, a tuple of prefixes
     assert names[0].startswith("d", 2) and not names[0].startswith("i", 1)
-    assert names[4].startswith(("x", "i_")) and not names[4].startswith(("x", "y"))
+    assert names[3].startswith(("x", "i_")) and not names[3].startswith(("x", "y"))
     assert names[0].startswith("i.", 0, 2) and not names[0].startswith("i.d", 0, 2)
-    assert str(names[4]) == "i_ctrl.k1"
+    assert str(names[3]) == "i_ctrl.k1"
 
 
 # -- the schedule on interfaces written by hand ----------------------------------------

@@ -196,17 +196,22 @@ BAD_SSPS = {
                          "parameter 'amplitude': Real parameter, '2.0' is refused: give a number"),
     "not-a-number": (dict(edit=sub('<ssv:Real value="2.0"', '<ssv:Real value="two"')),
                      "'two' is not a number"),
-    "nested-system": (dict(edit=sub('<ssd:Elements>', '<ssd:Elements><ssd:System name="s"/>')),
-                      "flatten nested systems"),
+    "nested-system-parameter": (dict(edit=sub('<ssd:Elements>', (
+        '<ssd:Elements><ssd:System name="s"><ssd:ParameterBindings><ssd:ParameterBinding>'
+        '<ssd:ParameterValues><ssv:ParameterSet version="1.0" name="p"><ssv:Parameters>'
+        '<ssv:Parameter name="zz.k"><ssv:Real value="1"/></ssv:Parameter></ssv:Parameters>'
+        '</ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
+        '</ssd:ParameterBindings></ssd:System>'))),
+        "system 's': parameter 'zz.k' names no component inside the system"),
     "member-outside": (dict(extra=[("../evil.txt", b"x")]),
                        "member '../evil.txt' would be written outside the extraction"),
     "member-absolute": (dict(extra=[("/tmp/evil_abs.txt", b"x")]),
                         "would be written outside the extraction folder"),
     "member-symlink": (dict(extra=[(_link("resources/link"), b"/etc/passwd")]),
                        "member 'resources/link' is a symbolic link"),
-    "transformation": (dict(edit=sub('endConnector="v" />', 'endConnector="v"><ssc:Linear'
-                                     'Transformation factor="2"/></ssd:Connection>')),
-                       "transformations on connections are not supported"),
+    "transformation": (dict(edit=sub('endConnector="v" />', 'endConnector="v"><ssc:Boolean'
+                                     'MappingTransformation/></ssd:Connection>')),
+                       "<ssc:BooleanMappingTransformation> on a connection is not supported"),
 }
 
 

@@ -1,5 +1,7 @@
 """A network from what a user names on the command line: a preset, a formation file,
-a ``.toml`` network or an ``.ssp`` archive, with an optional controller for every
+a ``.toml`` network, an SSP system (an ``.ssp`` archive, a bare ``.ssd``, a folder
+holding ``SystemStructure.ssd``), an OSP system structure (``OspSystemStructure.xml``
+or its folder) or one ``.fmu`` (a network of one), with an optional controller for every
 follower (used by ``run``, ``export-ssp``, ``info``, ``validate`` and studies)."""
 from __future__ import annotations
 
@@ -13,14 +15,21 @@ from ..errors import NetworkError
 __all__ = ["load_network"]
 
 
-def load_network(arg: str, controller: Optional[str] = None):
-    """A preset, a formation file, a ``.toml`` network or an ``.ssp`` archive; with
-    ``controller`` (a key such as ``sbsmc`` or any block reference) for every follower."""
+def load_network(arg: str, controller: Optional[str] = None, *,
+                 stop: Optional[float] = None, step: Optional[float] = None,
+                 input_file: Optional[Path] = None):
+    """A preset, a formation file, a ``.toml`` network, an SSP system or one FMU; with
+    ``controller`` (a key such as ``sbsmc`` or any block reference) for every follower.
+    ``stop`` and ``step`` are the user's, where the file has none (an FMU's default
+    step depends on the stop: ``networks.single_fmu.default_experiment``);
+    ``input_file``: fmpy's input file of one FMU."""
     # imported here, not at the top: the CLI imports this module at its start-up, and
     # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
     from ..networks.network import load_toml, read_toml
-    from ..networks.ssp import load_ssp
+    from ..networks.osp import OSP_FILE, is_osp, load_osp
+    from ..networks.single_fmu import fmu_network, is_fmu
+    from ..networks.ssp import SSD_NAME, load_system
     from .builder import CONTROLLERS, swap
     from .files import PRESET_FILES as PRESETS, load_formation, load_preset
     from .roles import formation_of
@@ -40,11 +49,19 @@ def load_network(arg: str, controller: Optional[str] = None):
         formation = "robots" in data
         net = (load_formation(path, key and CONTROLLERS[key], data=data) if formation
                else load_toml(path, data))
-    elif path.suffix.lower() == ".ssp":
-        net = load_ssp(path)
+    elif path.suffix.lower() in (".ssp", ".ssd") or (path / SSD_NAME).is_file():
+        net = load_system(path, step=step)
+    elif is_osp(path):
+        net = load_osp(path, stop=stop)
+    elif path.is_dir():
+        raise NetworkError(f"{arg}: a folder holding neither {SSD_NAME} (an unpacked SSP) "
+                           f"nor {OSP_FILE} (an OSP system structure)")
+    elif is_fmu(arg):
+        net = fmu_network(path, stop=stop, step=step, input_file=input_file)
     else:
         raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
-                           "file nor an .ssp archive")
+                           f"file, an .ssp archive, an .ssd, a folder holding {SSD_NAME}, "
+                           f"an {OSP_FILE} nor an .fmu")
     if ref is not None and (key is None or not (arg in PRESETS or formation)):
         form = formation_of(net)
         if form is None:

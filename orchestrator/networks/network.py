@@ -108,6 +108,14 @@ class BlockSpec:
 class Connection:
     src: str        # "instance.variable" of an output
     dst: str        # "instance.variable" of an input
+    #: a linear transformation on a Real wire, ``dst = factor * src + offset`` (SSP's
+    #: ``ssc:LinearTransformation``); the default moves the value unchanged
+    factor: float = 1.0
+    offset: float = 0.0
+
+    @property
+    def transformed(self) -> bool:
+        return (self.factor, self.offset) != (1.0, 0.0)
 
 
 @dataclass
@@ -232,6 +240,19 @@ class Network:
     name: str = "network"
     #: the folder relative FMU paths are resolved against (the network file's)
     base: Optional[Path] = None
+    #: how the network's file says it is meant to be run (an SSD's annotation, an OSP
+    #: structure's algorithm): a stepping strategy and what to do with algebraic loops,
+    #: None for the run's defaults; the command line's options override them
+    stepping: Optional[str] = None
+    algebraic_loops: Optional[str] = None
+    #: inputs set from a table of time points rather than wires, by instance: fmpy's
+    #: input file (``networks.single_fmu.read_input``), as fmpy's ``Input`` applies it
+    input_signals: Dict[str, object] = field(default_factory=dict)
+
+    def run_choice(self, key: str, given: Optional[str], default: str) -> str:
+        """``given`` (a command-line option) if any, else the network's own
+        ``stepping`` or ``algebraic_loops``, else ``default``."""
+        return given or getattr(self, key) or default
 
     def add(self, name: str, fmu: str, **parameters) -> BlockSpec:
         if not isinstance(name, str) or not _NAME.fullmatch(name):
@@ -242,8 +263,8 @@ class Network:
         self.blocks[name] = BlockSpec(name, fmu, dict(parameters))
         return self.blocks[name]
 
-    def connect(self, src: str, dst: str) -> None:
-        self.connections.append(Connection(src, dst))
+    def connect(self, src: str, dst: str, factor: float = 1.0, offset: float = 0.0) -> None:
+        self.connections.append(Connection(src, dst, factor, offset))
 
     def check_structure(self) -> None:
         """Checks that need no FMU: names, references to instances, two sources on
@@ -274,14 +295,18 @@ class Network:
             blocks={k: BlockSpec(b.name, b.fmu, dict(b.parameters))
                     for k, b in self.blocks.items()},
             connections=list(self.connections), experiment=Experiment(**vars(self.experiment)),
-            annotations=copy.deepcopy(self.annotations), name=self.name, base=self.base)
+            annotations=copy.deepcopy(self.annotations), name=self.name, base=self.base,
+            stepping=self.stepping, algebraic_loops=self.algebraic_loops,
+            input_signals=dict(self.input_signals))
 
     # -- TOML ------------------------------------------------------------------------
     def to_dict(self) -> dict:
         d = {"name": self.name, "experiment": vars(self.experiment).copy(),
              "blocks": {k: {"fmu": b.fmu, "parameters": dict(b.parameters)}
                         for k, b in self.blocks.items()},
-             "connections": [{"from": c.src, "to": c.dst} for c in self.connections]}
+             "connections": [{"from": c.src, "to": c.dst, **(
+                 {"factor": c.factor, "offset": c.offset} if c.transformed else {})}
+                 for c in self.connections]}
         for name, value in self.annotations.items():
             d[name] = annotation_kind(name).to_table(value)
         return d
@@ -318,9 +343,13 @@ class Network:
         if not isinstance(conns, list):
             raise NetworkError(f"{where}: connections must be an array of tables")
         for n, c in enumerate(conns, 1):
-            if not isinstance(c, dict) or set(c) != {"from", "to"}:
-                raise NetworkError(f"{where}: connection {n} needs exactly from and to")
-            net.connect(c["from"], c["to"])
+            if not isinstance(c, dict) or not {"from", "to"} <= set(c) <= {
+                    "from", "to", "factor", "offset"}:
+                raise NetworkError(f"{where}: connection {n} needs exactly from and to "
+                                   "(and, for a Real wire, factor and offset if any)")
+            net.connect(c["from"], c["to"], *(
+                number(c.get(k, d), f"{where}: connection {n}: {k}")
+                for k, d in (("factor", 1.0), ("offset", 0.0))))
         for name in data:
             if name in known - {"name", "experiment", "blocks", "connections"}:
                 net.annotations[name] = annotation_kind(name).from_table(data[name], where)

@@ -141,8 +141,13 @@ class Values:
                 cols = [self.str[f"{s}.{o}"] for s, o in srcs]
             else:
                 cols = [self.num[f"{s}.{o}"] for s, o in srcs]
-            # a plain block: its Real inputs set straight from the outputs
-            call = unit.pusher(ins, self.yc, cols) if typ == "Real" and not zero else None
+            # a plain block: its Real inputs set straight from the outputs, unless a
+            # wire transforms its value
+            tf = self.sched.transforms
+            transform = ([tf.get((unit.name, i), (1.0, 0.0)) for i in ins]
+                         if typ == "Real" and any((unit.name, i) in tf for i in ins) else None)
+            call = (unit.pusher(ins, self.yc, cols)
+                    if typ == "Real" and not zero and transform is None else None)
             if call is None:
                 set_, buf = unit.writer(typ, ins)
                 if zero:
@@ -150,17 +155,30 @@ class Values:
                 elif typ == "String":
                     call = self._push_strings(set_, buf, cols)
                 else:
-                    call = self._push(set_, buf, cols, typ != "Real")
+                    call = self._push(set_, buf, cols, typ != "Real", transform)
             calls.append((call, unit, what))
         return calls
 
-    def _push(self, set_, bc, cols, integral):
+    def _push(self, set_, bc, cols, integral, transform=None):
         """Gather ``y[cols]`` into ``bc`` through ctypes (faster than ``np.take`` on
-        the few values one unit takes); set them unless unchanged, compared bit for
-        bit (so ``-0.0`` after ``0.0`` and every NaN count as changes)."""
+        the few values one unit takes), each through its wire's ``(factor, offset)``
+        where ``transform`` gives them (``offset + factor * y``, as libcosim computes
+        it); set them unless unchanged, compared bit for bit (so ``-0.0`` after ``0.0``
+        and every NaN count as changes)."""
         yc, skipped, last = self.yc, self.skipped, [None]
         pick = operator.itemgetter(*cols)
-        if integral:
+        if transform is not None:
+            moved = [(j, c) for j, (c, t) in enumerate(zip(cols, transform))
+                     if t == (1.0, 0.0)]                 # bit for bit, -0.0 included
+            terms = [(j, c, f, o) for j, (c, (f, o)) in enumerate(zip(cols, transform))
+                     if (f, o) != (1.0, 0.0)]
+
+            def gather():
+                for j, c in moved:
+                    bc[j] = yc[c]
+                for j, c, f, o in terms:
+                    bc[j] = o + f * yc[c]
+        elif integral:
             def gather():
                 v = pick(yc)
                 bc[:] = [int(x) for x in v] if len(cols) > 1 else [int(v)]
@@ -202,6 +220,54 @@ class Values:
             bc[:] = [b""] * len(bc) if typ == "String" else [0] * len(bc)
             return set_()
         return push
+
+    # -- inputs from a table ----------------------------------------------------------
+    def table_writes(self, unit, signals, names: Sequence[str],
+                     after_event: bool) -> List[Call]:
+        """Set the inputs ``names`` of ``unit`` from ``signals`` (fmpy's input array)
+        at the time point ``now``, as fmpy's ``Input.apply`` does, through its own
+        ``Input.interpolate``: a Real input of continuous variability interpolated,
+        the others held; ``after_event``: the value after an event at ``now``."""
+        itf, calls = unit.interface, []
+        t = signals[signals.dtype.names[0]]
+        for typ, ins in _group(names, itf.inputs).items():
+            for continuous in (True, False):
+                group = [i for i in ins if continuous == (
+                    itf.inputs[i].type == "Real"
+                    and itf.inputs[i].variability not in ("discrete", "tunable"))]
+                if not group:
+                    continue
+                table = np.asarray(np.stack([signals[i] for i in group]),
+                                   dtype=np.float64 if typ == "Real" else np.int32)
+                set_, buf = unit.writer(typ, group)
+                calls.append((self._apply(set_, buf, t, table, not continuous,
+                                          after_event), unit, f"fmi2Set{typ}"))
+        return calls
+
+    def _apply(self, set_, buf, t, table, discrete, after_event):
+        from fmpy.simulation import Input
+        now = self.now
+
+        def apply():
+            values, _ = Input.interpolate(time=now[0], t=t, table=table,
+                                          discrete=discrete, after_event=after_event)
+            buf[:] = values.tolist()
+            return set_()
+        return apply
+
+    def with_tables(self, calls: "Calls", units) -> "Calls":
+        """``calls`` with the schedule's tables applied as fmpy's ``simulate_fmu``
+        applies its input: at ``t_0`` before the initialization's reads, and at every
+        ``t_k`` after the row is read, before the step."""
+        if not self.sched.tables:
+            return calls
+        def writes(after):
+            return [c for n, (signals, names) in self.sched.tables.items()
+                    for c in self.table_writes(units[n], signals, names, after)]
+        step = writes(True)
+        return Calls(writes(False) + calls.init, calls.read_first, calls.read,
+                     calls.advance_first + step, calls.advance + writes(True),
+                     calls.per_step + len(step))
 
     # -- a schedule's visits -----------------------------------------------------------
     def visit(self, unit: Unit, v: Visit) -> List[Planned]:
@@ -251,8 +317,9 @@ class ZeroDelay:
     def bind(self, sched: Schedule, values: Values, units) -> Calls:
         read = values.zero_delay(units)
         advance = [c for n in sched.names for c in values.writes(units[n], sched.late[n])]
-        return Calls(values.zero_delay(units), read, read, advance, advance,
-                     len(read) + len(advance) + len(sched.names))
+        return values.with_tables(Calls(values.zero_delay(units), read, read, advance,
+                                        advance, len(read) + len(advance) + len(sched.names)),
+                                  units)
 
 
 class Jacobi:
@@ -268,8 +335,9 @@ class Jacobi:
                   for c in values.writes(units[n], sched.connected_inputs(n), zero=True)]
                  if self.zero_start else advance)
         # y at t_0 is the initialization's: nothing to read before the first row
-        return Calls(values.zero_delay(units), [], read, first, advance,
-                     len(read) + len(advance) + len(sched.names))
+        return values.with_tables(Calls(values.zero_delay(units), [], read, first, advance,
+                                        len(read) + len(advance) + len(sched.names)),
+                                  units)
 
 
 class JacobiZeroStart(Jacobi):
