@@ -17,7 +17,6 @@ commas and written with ``%.17g``, so every float64 reads back bit for bit.
 """
 from __future__ import annotations
 
-import io
 import warnings
 from pathlib import Path
 from typing import Callable, List, Optional, Sequence, Tuple
@@ -26,6 +25,7 @@ import numpy as np
 
 from .atomic import PathLike, atomic_write
 from .columns import chosen
+from .g17 import format_17g, format_17g_slow
 
 __all__ = ["CsvStream", "write_csv", "read_csv", "csv_header", "header_problem",
            "format_rows", "FMT"]
@@ -52,15 +52,12 @@ def csv_header(columns: Sequence[str]) -> str:
 
 
 def format_rows(rows: np.ndarray, fmt: str = FMT) -> bytes:
-    """The lines of ``rows`` (a 2-D array, time first), each ending in ``\\n``."""
-    buf = io.StringIO()
-    np.savetxt(buf, rows, delimiter=",", fmt=fmt)
-    data = buf.getvalue().encode("ascii")
-    # numpy's savetxt leaves buf in a reference cycle (its writer wrapper), so only the
-    # cyclic collector would free the chunk's text: free it here, or a long run holds
-    # tens of chunks at a time
-    buf.close()
-    return data
+    """The lines of ``rows`` (a 2-D array, time first), each ending in ``\\n``: the
+    bytes ``np.savetxt(fmt=fmt, delimiter=",")`` writes, through ``files.g17``'s
+    vectorised ``%.17g`` when ``fmt`` is ``FMT``."""
+    if fmt == FMT:
+        return format_17g(rows)
+    return format_17g_slow(rows, fmt=fmt)
 
 
 class CsvStream:

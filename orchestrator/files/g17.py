@@ -1,0 +1,201 @@
+"""``%.17g`` of a whole array with numpy's vector operations: the bytes that
+``np.savetxt(fh, rows, fmt="%.17g", delimiter=",")`` writes, about four times faster
+(one Python ``%`` per value is most of a recorded run's time otherwise).
+
+``format_17g(rows, delimiter=",")``: the lines of ``rows`` (a 2-D float64 array),
+each value as C's and Python's ``"%.17g" % x`` gives it, ending in ``\\n``.
+
+How: a finite non-zero ``x`` has 17 significant digits ``D`` (``10**16 <= D <
+10**17``) and a decimal exponent ``E``, ``|x|`` nearest to ``D * 10**(E - 16)``.
+``D = round(|x| * 10**(16 - E))`` is computed in long double (a 64-bit mantissa on
+x86-64 Linux): ``|x|`` is exact in it, ``10**k`` comes correctly rounded from a
+table, and the product rounds once, so the computed product is within ``2**-63`` of
+itself of the exact one. Where that bound cannot tell which way the exact product
+rounds (within it of a half: about 1 value in 50), and for ``inf`` and ``nan``,
+Python's ``"%.17g" %`` formats the value. The digits and ``E`` then become text the
+way ``%g`` lays them out: fixed notation for ``-4 <= E < 17`` (``"0.00123"``,
+``"12.5"``, ``"100"``), exponent notation otherwise (``"1.5e-07"``, ``"1e+17"``),
+trailing zeros of the fraction and a bare decimal point left out.
+
+Each value's text is assembled in six 8-byte words from tables (the sign and the
+leading digit, four groups of four digits with the decimal point where it falls, the
+exponent and the delimiter), padded with zero bytes that are then dropped.
+
+Where long double is no wider than double (Windows, macOS on arm64), or where the
+check at import finds any value formatted otherwise than Python formats it, every
+value takes ``np.savetxt``'s path instead (``FAST`` says which).
+"""
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+__all__ = ["format_17g", "format_17g_slow", "FAST"]
+
+_LD = np.longdouble
+_K0 = -400                                   # the table holds 10**k for k >= _K0
+_LOG10_2 = 0.30102999566398120
+_EPS = 2.0 ** -62                            # twice the product's relative error
+
+
+def format_17g_slow(rows: np.ndarray, delimiter: str = ",", fmt: str = "%.17g") -> bytes:
+    """The same text through ``np.savetxt`` (one ``%`` per row); ``fmt`` another
+    format for every value."""
+    buf = io.StringIO()
+    np.savetxt(buf, rows, delimiter=delimiter, fmt=fmt)
+    data = buf.getvalue().encode("ascii")
+    # numpy's savetxt leaves buf in a reference cycle (its writer wrapper), so only the
+    # cyclic collector would free the chunk's text: free it here, or a long run holds
+    # tens of chunks at a time
+    buf.close()
+    return data
+
+
+def _words(texts) -> np.ndarray:
+    """Each text (bytes of at most 8) as one 8-byte word, padded with zero bytes."""
+    return np.array(texts, dtype="S8").view(np.uint64)
+
+
+def _tables():
+    t = {"pow": np.array([f"1e{k}" for k in range(_K0, -_K0)], dtype=_LD)}
+    four = [f"{g:04d}" for g in range(10000)]
+    t["tz"] = np.array([4 - len(s.rstrip("0")) for s in four], dtype=np.int64)
+    # group words: index (keep * 5 + dot) * 10000 + g; the first `keep` digits of g,
+    # with "." after its digit dot - 1 (dot 0: none)
+    groups = []
+    for keep in range(5):
+        for dot in range(5):
+            groups += [s[:keep] if not (0 < dot <= keep) else
+                       s[:dot] + "." + s[dot:keep] for s in four]
+    t["group"] = _words([g.encode() for g in groups])
+    # head words: index ((sign * 5 + lead) * 10 + d0) * 2 + dot0; lead 0: none, lead
+    # 1 + z: "0." and z zeros before the digits (-4 <= E < 0)
+    head = []
+    for sign in ("", "-"):
+        for lead in range(5):
+            for d0 in range(10):
+                for dot0 in ("", "."):
+                    pre = "" if lead == 0 else "0." + "0" * (lead - 1)
+                    head.append(f"{sign}{pre}{d0}{dot0}".encode())
+    t["head"] = _words(head)
+    # tail words: index code * 2 + last; code 0: no exponent, 1 + E - _K0: "e+XX"
+    tail = []
+    for code in range(1 + 2 * -_K0):
+        ex = "" if code == 0 else f"e{code - 1 + _K0:+03d}"
+        tail += [f"{ex},".encode(), f"{ex}\n".encode()]
+    t["tail"] = _words(tail)
+    return t
+
+
+_T = _tables()
+
+
+def format_17g(rows: np.ndarray, delimiter: str = ",") -> bytes:
+    """The lines of ``rows`` (2-D, float64), ``%.17g`` each value (see the module)."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    if rows.ndim != 2 or not rows.size:
+        return format_17g_slow(rows, delimiter)
+    if not FAST or delimiter != ",":
+        return format_17g_slow(rows, delimiter)
+    step = max(1, _BLOCK // rows.shape[1])
+    return b"".join(_fast(rows[i:i + step]) for i in range(0, len(rows), step))
+
+
+#: values formatted at a time: the temporaries stay in the processor's cache
+_BLOCK = 16384
+
+
+def _fast(rows: np.ndarray) -> bytes:
+    T = _T
+    n_rows, n_cols = rows.shape
+    x = rows.ravel()
+    n = x.size
+    a = np.abs(x)
+    finite = (a > 0) & (a < np.inf)              # False for 0, inf and nan
+    a = np.where(finite, a, 1.0)
+    # E: from the binary exponent (at most one too small), then the product
+    _, e2 = np.frexp(a)
+    e = np.floor((e2 - 1) * _LOG10_2).astype(np.int64)
+    al = a.astype(_LD)
+    s = al * T["pow"][16 - e - _K0]
+    up = np.flatnonzero(s >= _LD(1e17))
+    e[up] += 1
+    s[up] = al[up] * T["pow"][16 - e[up] - _K0]
+    r = np.rint(s)
+    d = r.astype(np.int64)
+    # within the product's error of a half: the exact product may round the other way
+    slow = np.abs((s - r).astype(np.float64)) > 0.5 - d * _EPS
+    over = np.flatnonzero(d == 10 ** 17)         # 9.99...95e16 rounds up: 1e(E + 1)
+    d[over] = 10 ** 16
+    e[over] += 1
+    slow |= (d < 10 ** 16) | (d >= 10 ** 17)
+    slow &= finite
+    slow |= ~finite & (np.abs(x) != 0)           # inf, nan
+    d[~finite] = 0
+    e[~finite] = 0
+    # D as its leading digit g0 and four groups of four
+    q4 = d // 10000
+    g4 = d - q4 * 10000
+    q3 = q4 // 10000
+    g3 = q4 - q3 * 10000
+    q2 = q3 // 10000
+    g2 = q3 - q2 * 10000
+    g0 = q2 // 10000
+    g1 = q2 - g0 * 10000
+    tz = np.where(g4 != 0, T["tz"][g4], 4 + np.where(
+        g3 != 0, T["tz"][g3], 4 + np.where(g2 != 0, T["tz"][g2], 4 + np.where(
+            g1 != 0, T["tz"][g1], 4))))
+    L = 17 - tz                                  # significant digits (1 for zero)
+    fixed = (e >= -4) & (e < 17)
+    whole = fixed & (e >= 0)                     # "123.45", "100"
+    small = fixed & (e < 0)                      # "0.00123"
+    expo = ~fixed                                # "1.5e-07"
+    keep = np.where(whole, np.maximum(L, e + 1), L)
+    dp = np.where(whole, e, 0)                   # the point follows digit dp ...
+    dot = np.where(whole, L > e + 1, expo & (L > 1))   # ... if there is one
+    out = np.empty((n, 6), np.uint64)
+    lead = np.where(small, -e, 0)                # 1 + the zeros after "0."
+    out[:, 0] = T["head"][((np.signbit(x) * 5 + lead) * 10 + g0) * 2 + (dot & (dp == 0))]
+    for j, g in enumerate((g1, g2, g3, g4)):
+        first = 1 + 4 * j                        # the index of the group's first digit
+        kj = np.clip(keep - first, 0, 4)
+        pj = dp - first
+        dj = np.where(dot & (pj >= 0) & (pj < 4), pj + 1, 0)
+        out[:, 1 + j] = T["group"][(kj * 5 + dj) * 10000 + g]
+    code = np.where(expo, 1 + e - _K0, 0)
+    last = np.zeros((n_rows, n_cols), np.int64)
+    last[:, -1] = 1
+    out[:, 5] = T["tail"][code * 2 + last.ravel()]
+    k = np.flatnonzero(slow)
+    if len(k):
+        text = np.array(["%.17g" % v for v in x[k].tolist()], dtype="S24")
+        out[k, :3] = text.view(np.uint64).reshape(len(k), 3)
+        out[k, 3:5] = 0
+        out[k, 5] = T["tail"][last.ravel()[k]]
+    flat = out.view(np.uint8).ravel()
+    return flat[flat != 0].tobytes()
+
+
+def _check() -> bool:
+    """Whether the fast path gives Python's text for a spread of values: every
+    binary exponent, powers of ten and their neighbours, halves, zeros, inf, nan."""
+    if np.finfo(_LD).nmant < 63:
+        return False
+    rng = np.random.default_rng(17)
+    bits = rng.integers(0, 2 ** 63, size=2048, dtype=np.uint64)
+    vals = [bits.view(np.float64), -bits.view(np.float64),
+            10.0 ** np.arange(-30, 30), np.nextafter(10.0 ** np.arange(-30, 30), 0),
+            np.arange(-20, 21) * 0.5, np.arange(0, 2000) * 0.005,
+            np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, 1.7976931348623157e308,
+                      1e16, 1e17, 9.9999999999999995e-5, 1e-4, 99999999999999999.0])]
+    x = np.concatenate(vals)
+    x = x[: len(x) // 4 * 4].reshape(-1, 4)
+    try:
+        return _fast(x) == format_17g_slow(x)
+    except Exception:  # noqa: BLE001 - any failure: the slow path serves
+        return False
+
+
+#: whether ``format_17g`` takes the vectorised path on this machine
+FAST = _check()
