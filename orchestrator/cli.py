@@ -189,7 +189,7 @@ def cmd_run(args) -> int:
                       step_timeout=args.step_timeout, stepping=args.stepping,
                       limits=limits, on_limit=args.on_limit, isolate=args.isolate)
     opts.check()
-    output = OutputOptions(variables=args.output_variables or [],
+    output = OutputOptions(variables=args.output_variables or [], record=args.record,
                            interval=args.output_interval, fmt=args.format,
                            max_rows=args.max_rows)
     out = Path(args.out) if args.out else default_out_dir(net, args)
@@ -420,12 +420,23 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run each FMU in a child process of its own, so that a crash "
                         "inside one (SIGSEGV, abort) ends the run with one line and the "
                         "rows kept; slower (docs/robustness.md)")
+    r.add_argument("--record", choices=["reader", "all"], default="reader",
+                   help="reader (default): for a formation, what plot, animate and the "
+                        "metrics read (the reference, every robot's pose, each "
+                        "controller's v, omega, e_L, e_Psi, sliding variables and "
+                        "guard_hits), every 10th row, and every row in the 0.5 s zoom "
+                        "window from t = 20 s: about 3 MB for 160 s; a network without "
+                        "a formation records every output. all: every output at every "
+                        "row (about 46 MB for the 160 s wedge). The metrics see every "
+                        "row either way")
     r.add_argument("--output-variables", nargs="+", metavar="PATTERN",
-                   help="record only the outputs matching these globs, e.g. "
-                        "'*_ctrl.e_L' 'i.*' (default: every output; the metrics still "
-                        "see every row of the columns they need)")
-    r.add_argument("--output-interval", type=int, default=1, metavar="N",
-                   help="record every N-th row and the last one (default 1)")
+                   help="record exactly the outputs matching these globs, e.g. "
+                        "'*_ctrl.e_L' 'i.*', at every row (instead of --record; the "
+                        "metrics still see every row of the columns they need)")
+    r.add_argument("--output-interval", type=int, default=None, metavar="N",
+                   help="record every N-th row and the last one (default: 10 for "
+                        "--record reader, 1 otherwise); for a formation the zoom "
+                        "window's rows are kept whole")
     r.add_argument("--format", choices=["csv", "parquet", "npz"], default="csv",
                    help="results.csv (fmpy's layout, default), results.parquet or "
                         "results.npz (one array per column)")

@@ -16,11 +16,12 @@ from conftest import run_cli
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
-    """A 40 s kinematic run of the wedge, in-process (the figures do not care)."""
+    """A 40 s kinematic run of the wedge, in-process (the figures do not care), every
+    output at every row (the tests below cut it by rows)."""
     from orchestrator.cli import main
     out = tmp_path_factory.mktemp("plots") / "kin"
     assert main(["run", "kinematic", "--stop", "40", "--backend", "inprocess", "--out",
-                 str(out), "--quiet"]) == 0
+                 str(out), "--quiet", "--record", "all"]) == 0
     return out
 
 

@@ -11,9 +11,15 @@ registry so that a controller it has never seen still gets a colour of its own.
   links, the reference (``draw_formation`` draws one panel; extend it there);
 - ``errors_figure``: ``e_L`` and ``e_Psi`` of every follower against time;
 - ``velocities_figure``: ``v`` and ``omega`` of every robot, with zoom panels where the
-  runs differ most (``zoom_window``);
+  runs differ most (``zoom_window``), drawn from every row: a run whose rows were
+  thinned (``run``'s default, ``--output-interval N``) kept its zoom window
+  (``analysis.reader.whole_window``) whole, and the zoom is chosen inside it;
 - ``variables_figure``: any columns (globs such as ``*_ctrl.e_L``) against time;
 - ``plot_run``: what ``formation-cosim plot RUN_DIR`` writes.
+
+A figure drawn from thinned rows says so under its title ("every 10th row (0.05 s);
+every row in 20-20.5 s", ``RunData.thinning``), and a zoom drawn from thinned rows
+says that it cannot show switching faster than its rows.
 """
 from __future__ import annotations
 
@@ -33,6 +39,8 @@ import numpy as np  # noqa: E402
 from matplotlib.patches import Polygon  # noqa: E402
 
 from ..errors import OrchestratorError  # noqa: E402
+from .reader import (ZOOM_WIDTH, formation_info, thinning, thinning_note,  # noqa: E402
+                     zoom_start)
 
 __all__ = ["RunData", "load_run", "formation_info", "formation_json", "write_formation", "robot_colors",
            "controller_colors", "draw_formation", "glyph", "formation_figure",
@@ -68,10 +76,32 @@ class RunData:
     stop: Optional[float] = None          # the requested stop time [s]
     meta: dict = field(default_factory=dict)
     source: Optional[Path] = None         # the results file it was read from
+    _thinning: Optional[tuple] = field(default=None, repr=False, compare=False)
 
     @property
     def t(self) -> np.ndarray:
         return self.columns["time"]
+
+    @property
+    def step(self) -> Optional[float]:
+        """The run's communication step [s] (``summary.json``), if known."""
+        h = (self.meta.get("experiment") or {}).get("step")
+        return float(h) if h else None
+
+    @property
+    def thinning(self) -> Tuple[int, List[Tuple[float, float]]]:
+        """``(every, whole)``: the rows kept, every how many steps, and the windows
+        kept at every step (``analysis.reader.thinning``)."""
+        if self._thinning is None:
+            self._thinning = thinning(self.t, self.step)
+        return self._thinning
+
+    def thinning_note(self) -> str:
+        every, whole = self.thinning
+        if every <= 1:
+            return ""
+        h = self.step or float(np.min(np.diff(self.t)))
+        return thinning_note(every, h, whole)
 
     @property
     def t_end(self) -> float:
@@ -122,22 +152,6 @@ class RunData:
 
     def ended_early(self) -> bool:
         return self.stop is not None and self.t_end < self.stop - 1e-9
-
-
-def formation_info(net) -> Optional[dict]:
-    """What the figures need to know about ``net``'s formation (``None`` without one):
-    the tree, each robot's controller instance and block, and ``d`` [m]."""
-    f = net.formation
-    if f is None:
-        return None
-    robots = [f.leader, *f.followers]
-    feeds = {c.dst: c.src.rsplit(".", 1)[0] for c in net.connections}
-    ctrl = {r: feeds.get(f"{r}.v", f"{r}_ctrl") for r in robots}
-    blocks = {r: Path(str(net.blocks[c].fmu)).stem for r, c in ctrl.items() if c in net.blocks}
-    d = {r: net.blocks[r].parameters.get("d") for r in robots if r in net.blocks}
-    return {"reference": f.reference, "leader": f.leader, "followers": dict(f.followers),
-            "controllers": ctrl, "blocks": blocks,
-            "d": {r: float(v) for r, v in d.items() if v is not None}}
 
 
 def formation_json(info: dict) -> str:
@@ -349,10 +363,24 @@ def _share_y(axes) -> None:
             ax.set_ylim(lims[:, 0].min(), lims[:, 1].max())
 
 
+def _thinned_note(runs: Sequence[RunData]) -> str:
+    """The rows a figure is drawn from when some run was thinned: ``"rows: every
+    10th row (0.05 s); ..."`` (each run's note, named when runs differ)."""
+    notes = [(r.label, r.thinning_note()) for r in runs]
+    if not any(n for _, n in notes):
+        return ""
+    if len(runs) == 1 or len({n for _, n in notes}) == 1:
+        return f"rows: {notes[0][1]}"
+    return "rows: " + "; ".join(f"{label}: {n or 'every row'}" for label, n in notes)
+
+
 def _suptitle(fig, runs: Sequence[RunData], title: str) -> None:
-    """The figure's title with the real time span; one run's title names the run."""
+    """The figure's title with the real time span; one run's title names the run; a
+    second line says when the rows were thinned."""
     head = title or (run_title(runs[0]) if len(runs) == 1 else "")
-    fig.suptitle(f"{head} ({_span(runs)})" if head else _span(runs), fontsize=11)
+    text = f"{head} ({_span(runs)})" if head else _span(runs)
+    note = _thinned_note(runs)
+    fig.suptitle(f"{text}\n{note}" if note else text, fontsize=11)
 
 
 def formation_figure(runs: Sequence[RunData], path: Path, title: str = "",
@@ -414,13 +442,13 @@ def errors_figure(runs: Sequence[RunData], path: Path, title: str = "") -> Path:
 
 def zoom_window(t: np.ndarray, signals: Sequence[np.ndarray], width: float,
                 t_from: float = 0.0, mode: str = "total") -> Tuple[float, float]:
-    """The window ``[a, a + width]`` (within ``t >= t_from`` when there is room) where
-    ``signals`` move the most: ``mode="total"``, the largest sum of their total
-    variations; ``"difference"``, the largest spread between their total variations
-    (where two controllers behave most differently)."""
+    """The window ``[a, a + width]`` (within ``t >= t_from`` when there is room,
+    ``analysis.reader.zoom_start``) where ``signals`` move the most: ``mode="total"``,
+    the largest sum of their total variations; ``"difference"``, the largest spread
+    between their total variations (where two controllers behave most differently)."""
     if len(t) < 3:
         return (float(t[0]) if len(t) else 0.0, float(t[-1]) if len(t) else width)
-    start = t_from if t[-1] - t_from >= width else float(t[0])
+    start = zoom_start(float(t[0]), float(t[-1]), t_from, width)
     m = t >= start - 1e-9
     tv = []
     for s in signals:
@@ -439,12 +467,13 @@ def zoom_window(t: np.ndarray, signals: Sequence[np.ndarray], width: float,
 
 
 def velocities_figure(runs: Sequence[RunData], path: Path, title: str = "",
-                      t_settle: float = 20.0, zoom_width: float = 0.5) -> Path:
+                      t_settle: float = 20.0, zoom_width: float = ZOOM_WIDTH) -> Path:
     """(a) ``v`` [m/s] and (b) ``omega`` [rad/s] of every robot, one column per run,
     and a zoom column: for ``v`` the window where the runs' chattering differs most
     (one run: where it moves most), for ``omega`` the window of largest total
     variation, each on the follower where that is largest, every run in its
-    controller's colour."""
+    controller's colour. Where the rows were thinned, the zoom is chosen inside the
+    windows kept at every row (``RunData.thinning``)."""
     n = len(runs)
     zoom = True
     fig = plt.figure(figsize=(5.2 * n + (3.6 if zoom else 0), 6.2))
@@ -484,20 +513,35 @@ def velocities_figure(runs: Sequence[RunData], path: Path, title: str = "",
     return _save(fig, path)
 
 
+def _zoom_rows(run: RunData, t_settle: float) -> Tuple[List[np.ndarray], float, bool]:
+    """Where ``run``'s zoom may be chosen: ``(masks of rows, t_from, whole)``: every
+    row after ``t_settle``; for thinned rows, each window kept at every row (``whole``
+    False when there is none: the zoom is then drawn from the thinned rows)."""
+    every, windows = run.thinning
+    if every <= 1:
+        return [np.ones(len(run.t), bool)], t_settle, True
+    if not windows:
+        return [np.ones(len(run.t), bool)], t_settle, False
+    return ([(run.t >= a - 1e-9) & (run.t <= b + 1e-9) for a, b in windows], 0.0, True)
+
+
 def _zoom_panel(ax, runs, colors_runs, var, unit, mode, t_settle, width) -> None:
     shortest = min(runs, key=lambda r: len(r.t))
-    t = shortest.t
+    masks, t_from, whole = _zoom_rows(shortest, t_settle)
     best, window, score = None, (0.0, width), -1.0
     for r in shortest.followers or shortest.robots:
         sig = [run.col(f"{run.ctrl(r)}.{var}") for run in runs if run.ctrl(r)]
         if len(sig) != len(runs) or any(s is None for s in sig):
             continue
-        a, b = zoom_window(t, sig, width, t_settle, mode)
-        m = (t >= a) & (t <= b)
-        tv = [float(np.nansum(np.abs(np.diff(s[:len(t)][m])))) for s in sig]
-        sc = sum(tv) if mode == "total" else max(tv) - min(tv)
-        if sc > score:
-            best, window, score = r, (a, b), sc
+        for rows in masks:
+            t = shortest.t[rows]
+            part = [_at(run, s, t) for run, s in zip(runs, sig)]
+            a, b = zoom_window(t, part, width, t_from, mode)
+            m = (t >= a) & (t <= b)
+            tv = [float(np.nansum(np.abs(np.diff(s[m])))) for s in part]
+            sc = sum(tv) if mode == "total" else max(tv) - min(tv)
+            if sc > score:
+                best, window, score = r, (a, b), sc
     if best is None:
         ax.set_axis_off()
         return
@@ -507,11 +551,23 @@ def _zoom_panel(ax, runs, colors_runs, var, unit, mode, t_settle, width) -> None
         ax.plot(run.t[m], run.col(f"{run.ctrl(best)}.{var}")[m], color=color, lw=0.9,
                 label=run.label)
     ax.set_xlim(a, b)
-    ax.set_title(f"zoom: robot {best}, {a:.2f}-{b:.2f} s", fontsize=9)
+    title = f"zoom: robot {best}, {a:.2f}-{b:.2f} s"
+    if not whole:
+        title += f"\nfrom {shortest.thinning_note()}: faster switching not shown"
+    ax.set_title(title, fontsize=9)
     ax.set_ylabel(f"{var} [{unit}]")
     ax.set_xlabel("t [s]")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="best")
+
+
+def _at(run: RunData, signal: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """``signal`` of ``run`` at the times ``t`` (rows of another run of the same grid;
+    the rows themselves when the grids agree)."""
+    if len(run.t) >= len(t) and len(t) and np.array_equal(run.t[:len(t)], t):
+        return signal[:len(t)]
+    k = np.clip(np.searchsorted(run.t, t - 1e-9), 0, len(run.t) - 1)
+    return signal[k]
 
 
 def variables_figure(run: RunData, patterns: Sequence[str], path: Path,
@@ -540,7 +596,9 @@ def variables_figure(run: RunData, patterns: Sequence[str], path: Path,
         if len(hits) > 1:
             ax.legend(fontsize=7, ncol=min(4, len(hits)), loc="best")
     axes[-1, 0].set_xlabel("t [s]")
-    axes[0, 0].set_title(f"{title or run.label} ({_span([run])})", fontsize=10)
+    note = _thinned_note([run])
+    axes[0, 0].set_title(f"{title or run.label} ({_span([run])})" + (f"\n{note}" if note else ""),
+                         fontsize=10)
     return _save(fig, path)
 
 

@@ -24,9 +24,10 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 from ..errors import OrchestratorError, SimulationError
 from ..analysis.metrics import T_SETTLE, metric_columns
+from ..analysis.reader import formation_info
 from .master import RunOptions, simulate
 from .observers import Observer, RunInfo
-from .recorder import DiskRecorder
+from .recorder import DiskRecorder, recording
 from .results import MissingColumn, RunResult, summary
 from .signals import stop_signals
 from .store import MAX_ROWS, OutputFolder, check_capacity, remove_stale_temp_dirs
@@ -38,11 +39,12 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class OutputOptions:
-    """What a run writes: ``--output-variables``, ``--output-interval``, ``--format``,
-    ``--max-rows``."""
+    """What a run writes: ``--record``, ``--output-variables``, ``--output-interval``
+    (``None``: the record's own), ``--format``, ``--max-rows`` (``recorder.recording``)."""
 
     variables: List[str] = field(default_factory=list)
-    interval: int = 1
+    interval: Optional[int] = None
+    record: str = "reader"
     fmt: str = "csv"
     max_rows: int = MAX_ROWS
 
@@ -51,18 +53,23 @@ class DiskObserver(Observer):
     """The master's observer that streams to a ``DiskRecorder``."""
 
     def __init__(self, folder: OutputFolder, output: OutputOptions,
-                 metric_cols: Sequence[str] = ()) -> None:
+                 metric_cols: Sequence[str] = (), formation: Optional[dict] = None,
+                 t_settle: float = T_SETTLE) -> None:
         self.folder, self.output, self.metric_cols = folder, output, list(metric_cols)
+        self.formation, self.t_settle = formation, t_settle
         self.recorder: Optional[DiskRecorder] = None
 
     def start(self, info: RunInfo) -> None:
         o = self.output
-        kept = -(-(info.n_steps + 1) // o.interval)
+        variables, interval, whole = recording(
+            o.record, o.variables, o.interval, info.columns, self.formation, info.start,
+            info.start + info.n_steps * info.step, self.t_settle)
+        kept = -(-(info.n_steps + 1) // interval)
         check_capacity(self.folder.path, info.n_steps + 1, len(info.columns), o.max_rows)
         if kept > o.max_rows:       # pragma: no cover - implied by the check above
             raise SimulationError(f"{kept} rows over --max-rows {o.max_rows}")
-        self.recorder = DiskRecorder(self.folder, info.columns, o.variables, o.interval,
-                                     o.fmt, self.metric_cols)
+        self.recorder = DiskRecorder(self.folder, info.columns, variables, interval,
+                                     o.fmt, self.metric_cols, whole)
 
     def record(self, rows, first) -> None:
         self.recorder.rows(rows)
@@ -82,7 +89,7 @@ def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOption
     with stop_signals() as stop, OutputFolder(out, force) as folder, \
             _MessageLog(folder) as messages:
         cols = metric_columns(net.formation) if net.formation is not None else []
-        disk = DiskObserver(folder, output, cols)
+        disk = DiskObserver(folder, output, cols, formation_info(net), t_settle)
         options.observers = list(options.observers) + [disk]
         options.keep_rows = False
         error: Optional[SimulationError] = None

@@ -4,7 +4,8 @@
 column, rows ``k`` in order) and writes, into an ``OutputFolder``:
 
 - the chosen columns (``variables``: globs such as ``"*_ctrl.e_L"``; default all),
-- every ``interval``-th row (``k = 0, n, 2n, ...``) and always the last one,
+- every ``interval``-th row (``k = 0, n, 2n, ...``), every row whose time is inside
+  one of the ``whole`` windows, and always the last one,
 - as CSV (fmpy's layout, streamed), Parquet (one row group per chunk, streamed) or
   NPZ (one array per column, assembled from the spill at the end), each written by
   its module in ``orchestrator.files`` and read back by ``files.folder.RunFolder``;
@@ -12,6 +13,14 @@ column, rows ``k`` in order) and writes, into an ``OutputFolder``:
 and keeps, for the metrics, every row of the columns they need in a ``ColumnSpill``,
 so the metrics see the whole run whatever was chosen for the file, and a run's memory
 does not grow with its length.
+
+``recording(record, variables, interval, columns, formation, t0, t_end, t_settle)``
+says what a run records when asked ``--record reader`` (the default: for a formation,
+the columns its readers use, ``analysis.reader.reader_columns``, every
+``READER_EVERY``-th row), ``--record all`` (every output at every row) or
+``--output-variables`` (exactly those); a network without a formation records every
+output. Whenever rows of a formation are thinned, the zoom window
+(``analysis.reader.whole_window``) is kept at every row.
 """
 from __future__ import annotations
 
@@ -19,19 +28,47 @@ import fnmatch
 import functools
 import os
 from pathlib import Path
-from typing import Iterable, List, Optional, Sequence
+from typing import Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..analysis.reader import READER_EVERY, glob_literal, reader_columns, whole_window
 from ..errors import NetworkError
 from ..files import npz, parquet
 from ..files.csv import CsvStream
 from ..files.folder import RESULT_FILES
 from .store import ColumnSpill, OutputFolder
 
-__all__ = ["DiskRecorder", "FORMATS", "select_columns", "RESULT_FILES"]
+__all__ = ["DiskRecorder", "FORMATS", "RECORDS", "select_columns", "recording",
+           "RESULT_FILES"]
 
 FORMATS = tuple(RESULT_FILES)
+#: ``--record``: what a reader uses (the default), or every output at every row
+RECORDS = ("reader", "all")
+
+Window = Tuple[float, float]
+
+
+def recording(record: str, variables: Sequence[str], interval: Optional[int],
+              columns: Sequence[str], formation: Optional[dict], t0: float, t_end: float,
+              t_settle: float) -> Tuple[List[str], int, List[Window]]:
+    """``(variables, interval, whole)`` for ``DiskRecorder`` (see the module):
+    ``interval`` ``None`` is the record's own (``READER_EVERY`` for the reader's
+    columns, 1 otherwise); ``formation`` is ``analysis.reader.formation_info``'s."""
+    if record not in RECORDS:
+        raise NetworkError(f"--record {record!r}: use one of {', '.join(RECORDS)}")
+    variables = [v for v in variables or [] if v]
+    if variables and record == "all":
+        raise NetworkError("--record all and --output-variables: give one of them "
+                           "(--output-variables records exactly what it names)")
+    if not variables and record == "reader" and formation is not None:
+        variables = [glob_literal(c) for c in reader_columns(formation, columns)]
+        interval = READER_EVERY if interval is None else interval
+    interval = 1 if interval is None else interval
+    whole = []
+    if formation is not None and isinstance(interval, int) and interval > 1:
+        whole = [whole_window(t0, t_end, t_settle)]
+    return variables, interval, whole
 
 
 def select_columns(columns: Sequence[str], patterns: Optional[Iterable[str]]) -> List[str]:
@@ -55,13 +92,15 @@ class DiskRecorder:
 
     def __init__(self, out: OutputFolder, columns: Sequence[str],
                  variables: Optional[Iterable[str]] = None, interval: int = 1,
-                 fmt: str = "csv", metric_columns: Iterable[str] = ()) -> None:
+                 fmt: str = "csv", metric_columns: Iterable[str] = (),
+                 whole: Sequence[Window] = ()) -> None:
         if fmt not in FORMATS:
             raise NetworkError(f"--format {fmt!r}: use one of {', '.join(FORMATS)}")
         if not isinstance(interval, int) or isinstance(interval, bool) or interval < 1:
             raise NetworkError(f"--output-interval {interval!r}: use a whole number >= 1 "
                                "(record every n-th row)")
         self.out, self.fmt, self.interval = out, fmt, interval
+        self.whole = [(float(a), float(b)) for a, b in whole]
         self.columns = list(columns)
         self.chosen = select_columns(self.columns, variables)
         index = {c: k for k, c in enumerate(["time", *self.columns])}
@@ -94,11 +133,13 @@ class DiskRecorder:
         if not n:
             return
         self.spill.write(chunk)
-        ks = np.arange(self.k, self.k + n)
-        keep = chunk[ks % self.interval == 0]
+        mask = np.arange(self.k, self.k + n) % self.interval == 0
+        for a, b in self.whole:
+            mask |= (chunk[:, 0] >= a - 1e-9) & (chunk[:, 0] <= b + 1e-9)
+        keep = chunk[mask]
         self._last = chunk[-1].copy()
         self.k += n
-        self._last_kept = (self.k - 1) % self.interval == 0
+        self._last_kept = bool(mask[-1])
         if len(keep):
             self._write(keep if self._all else keep[:, self._pick])
 
