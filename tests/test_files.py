@@ -149,3 +149,59 @@ def test_the_atomic_steps_create_exclusively_and_commit_or_remove(tmp_path):
         with atomic.committing(tmp_path / "u.partial", tmp_path / "u"):
             raise RuntimeError("stop")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t"]
+
+
+# ------------------------------------------------------------------ %.17g, vectorised
+
+def _savetxt(rows):
+    import io
+    buf = io.StringIO()
+    np.savetxt(buf, rows, delimiter=",", fmt="%.17g")
+    return buf.getvalue().encode()
+
+
+def test_format_17g_takes_the_vectorised_path_where_long_double_is_wide():
+    from orchestrator.files import g17
+    if np.finfo(np.longdouble).nmant < 63:
+        pytest.skip("long double is no wider than double here: savetxt's path serves")
+    assert g17.fast_path()
+
+
+def test_format_17g_is_savetxt_byte_for_byte_on_every_kind_of_double():
+    from orchestrator.files.g17 import format_17g
+    rng = np.random.default_rng(26)
+    bits = rng.integers(0, 2 ** 64, size=(60000, 5), dtype=np.uint64).view(np.float64)
+    tens = 10.0 ** np.arange(-330, 309, dtype=float)
+    edges = np.concatenate([
+        tens, np.nextafter(tens, 0), np.nextafter(tens, np.inf), -tens,
+        np.arange(-3000, 3000) * 0.005, np.arange(-50, 50) * 0.5, 2.0 ** np.arange(-1074, 1024),
+        [0.0, -0.0, np.inf, -np.inf, np.nan, -np.nan, 5e-324, -5e-324, 2.2250738585072014e-308,
+         1.7976931348623157e308, 1e16, 1e17, 99999999999999999.0, 9.9999999999999995e-5, 1e-4,
+         123456789012345678.0, 0.1, 1 / 3]])
+    edges = edges[: len(edges) // 7 * 7].reshape(-1, 7)
+    scaled = rng.normal(size=(20000, 6)) * 10.0 ** rng.integers(-20, 20, size=(20000, 6))
+    for rows in (bits, edges, scaled, bits[:1, :1], np.arange(12.0).reshape(3, 4)):
+        assert format_17g(rows) == _savetxt(rows)
+
+
+def test_csv_text_is_the_same_as_savetxt_writes_for_a_recorded_run_chunk(tmp_path):
+    """The recorder's CSV (CsvStream through format_rows) is savetxt's text."""
+    data = a_result(n=2000).rows
+    from orchestrator.files.csv import CsvStream
+    out = []
+    stream = CsvStream(out.append, COLUMNS)
+    stream.write(data[:512])
+    stream.write(data[512:])
+    assert b"".join(out[1:]) == _savetxt(data)
+
+
+def test_format_17g_matches_python_on_random_doubles():
+    from hypothesis import given, settings, strategies as st
+    from orchestrator.files.g17 import format_17g
+
+    @settings(max_examples=300, deadline=None)
+    @given(st.lists(st.floats(allow_nan=True, allow_infinity=True), min_size=1, max_size=40))
+    def check(values):
+        rows = np.array(values, dtype=float).reshape(1, -1)
+        assert format_17g(rows) == (",".join("%.17g" % v for v in values) + "\n").encode()
+    check()

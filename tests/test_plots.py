@@ -202,3 +202,60 @@ def test_a_run_that_stopped_early_says_so_in_its_title(tmp_path, run_dir):
     assert plots.run_title(cut) == "AFSBSMC (stopped at t = 5 s)"
     # a label that names another controller than the run's followers is corrected
     assert plots.run_title(other) == "SBSMC, followers: Afsbsmc"
+
+
+def _titles(monkeypatch):
+    seen = {}
+    original = Figure.savefig
+
+    def savefig(self, path, *a, **k):
+        seen["suptitle"] = self._suptitle.get_text() if self._suptitle else ""
+        seen["axes"] = [ax.get_title() for ax in self.axes]
+        return original(self, path, *a, **k)
+    monkeypatch.setattr(Figure, "savefig", savefig)
+    return seen
+
+
+def test_a_figure_of_every_10th_row_says_so_and_its_zoom_says_what_it_cannot_show(
+        tmp_path, run_dir, monkeypatch):
+    """paper's CSVs: every 10th row, no window kept whole."""
+    run = plots.load_run(run_dir)
+    thin = plots.RunData({k: v[::10] for k, v in run.columns.items()}, run.formation,
+                         label="thin", stop=40.0, meta=run.meta)
+    assert thin.thinning == (10, [])
+    seen = _titles(monkeypatch)
+    plots.velocities_figure([thin], tmp_path / "v.png", "v")
+    assert "rows: every 10th row (0.05 s)" in seen["suptitle"]
+    zooms = [t for t in seen["axes"] if t.startswith("zoom")]
+    assert len(zooms) == 2 and all("faster switching not shown" in z for z in zooms)
+    # every row: no note, and the zoom where the signals move most, as before
+    plots.velocities_figure([run], tmp_path / "w.png", "v")
+    assert "rows:" not in seen["suptitle"]
+    assert not any("not shown" in t for t in seen["axes"])
+
+
+def test_the_zoom_of_a_thinned_run_comes_from_the_window_kept_whole(
+        tmp_path, run_dir, monkeypatch):
+    run = plots.load_run(run_dir)
+    t = run.t
+    keep = (np.arange(len(t)) % 10 == 0) | ((t >= 30.0 - 1e-9) & (t <= 30.5 + 1e-9))
+    keep[-1] = True
+    thin = plots.RunData({k: v[keep] for k, v in run.columns.items()}, run.formation,
+                         label="thin", stop=40.0, meta=run.meta)
+    assert thin.thinning == (10, [(30.0, 30.5)])
+    seen = _titles(monkeypatch)
+    plots.velocities_figure([thin], tmp_path / "v.png", "v", t_settle=20.0)
+    assert "every 10th row (0.05 s); every row in 30-30.5 s" in seen["suptitle"]
+    zooms = [t for t in seen["axes"] if t.startswith("zoom")]
+    assert len(zooms) == 2 and all(z.endswith("30.00-30.50 s") for z in zooms)
+
+
+def test_thinning_is_read_from_the_times_alone():
+    from orchestrator.analysis.reader import thinning, thinning_note
+    t = np.arange(0, 32001) * 0.005
+    assert thinning(t, 0.005) == (1, [])
+    assert thinning(t[::10], 0.005) == (10, [])
+    # the last row, kept after a short interval, is no window
+    assert thinning(np.append(t[:-1:10], t[-1]), 0.005)[1] == []
+    assert thinning_note(2, 0.005) == "every 2nd row (0.01 s)"
+    assert thinning_note(1, 0.005) == ""

@@ -82,3 +82,58 @@ def test_an_interval_that_is_not_a_whole_number_is_refused(tmp_path, bad):
     with OutputFolder(tmp_path / "o") as folder:
         with pytest.raises(NetworkError, match="--output-interval"):
             DiskRecorder(folder, COLUMNS, interval=bad)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet", "npz"])
+def test_rows_inside_a_whole_window_are_all_kept_and_every_nth_elsewhere(tmp_path, fmt):
+    data, path, _ = record(tmp_path, fmt, interval=10, whole=[(1.0, 1.5)])
+    _, back = read(path, fmt)
+    t = data[:, 0]
+    keep = (np.arange(len(data)) % 10 == 0) | ((t >= 1.0 - 1e-9) & (t <= 1.5 + 1e-9))
+    keep[-1] = True
+    np.testing.assert_array_equal(back[:, 0], t[keep])
+    assert np.count_nonzero((back[:, 0] >= 1.0) & (back[:, 0] <= 1.5)) == 101
+
+
+FORMATION = {"reference": "reference", "leader": "i", "followers": {"j": "i"},
+             "controllers": {"i": "i_ctrl", "j": "j_ctrl"}}
+OUTPUTS = ["reference.x", "reference.y", "reference.theta", "reference.v", "disturbance.rho",
+           "i.x", "i.y", "i.theta", "j.x", "j.y", "j.theta", "i_ctrl.v", "i_ctrl.L",
+           "i_ctrl.e1", "j_ctrl.v", "j_ctrl.omega", "j_ctrl.e_L", "j_ctrl.sigma1", "j_ctrl.Psi"]
+
+
+def test_a_formation_records_the_readers_columns_every_10th_row_by_default():
+    from orchestrator.running.recorder import recording
+    variables, interval, whole = recording("reader", [], None, OUTPUTS, FORMATION,
+                                           0.0, 160.0, 20.0)
+    assert select_columns(OUTPUTS, variables) == [
+        "reference.x", "reference.y", "reference.theta", "i.x", "i.y", "i.theta", "j.x",
+        "j.y", "j.theta", "i_ctrl.v", "j_ctrl.v", "j_ctrl.omega", "j_ctrl.e_L",
+        "j_ctrl.sigma1"]
+    assert (interval, whole) == (10, [(20.0, 20.5)])
+    # a short run keeps its first half second whole; an explicit interval is kept
+    assert recording("reader", [], 4, OUTPUTS, FORMATION, 0.0, 5.0, 20.0)[1:] == (
+        4, [(0.0, 0.5)])
+
+
+def test_record_all_and_a_network_without_a_formation_record_every_output():
+    from orchestrator.running.recorder import recording
+    assert recording("all", [], None, OUTPUTS, FORMATION, 0.0, 160.0, 20.0) == ([], 1, [])
+    assert recording("reader", [], None, OUTPUTS, None, 0.0, 160.0, 20.0) == ([], 1, [])
+    # --output-variables chooses exactly, at every row
+    assert recording("reader", ["j_ctrl.*"], None, OUTPUTS, FORMATION,
+                     0.0, 160.0, 20.0) == (["j_ctrl.*"], 1, [])
+    with pytest.raises(NetworkError, match="--record all and --output-variables"):
+        recording("all", ["i.x"], None, OUTPUTS, FORMATION, 0.0, 160.0, 20.0)
+    with pytest.raises(NetworkError, match="--record 'some'"):
+        recording("some", [], None, OUTPUTS, FORMATION, 0.0, 160.0, 20.0)
+
+
+def test_a_column_name_with_glob_characters_is_recorded_as_itself():
+    """A controller instance named ``ctrl[j]``: as a glob, ``ctrl[j].v`` would match
+    ``ctrlj.v`` and not itself."""
+    from orchestrator.running.recorder import recording
+    outputs = ["reference.x", "i.x", "j.x", "ctrl[j].v", "ctrlj.v"]
+    formation = dict(FORMATION, controllers={"i": "i_ctrl", "j": "ctrl[j]"})
+    variables, _, _ = recording("reader", [], None, outputs, formation, 0.0, 160.0, 20.0)
+    assert select_columns(outputs, variables) == ["reference.x", "i.x", "j.x", "ctrl[j].v"]

@@ -22,16 +22,18 @@ leading digit, four groups of four digits with the decimal point where it falls,
 exponent and the delimiter), padded with zero bytes that are then dropped.
 
 Where long double is no wider than double (Windows, macOS on arm64), or where the
-check at import finds any value formatted otherwise than Python formats it, every
-value takes ``np.savetxt``'s path instead (``FAST`` says which).
+check at the first use finds any value formatted otherwise than Python formats it,
+every value takes ``np.savetxt``'s path instead (``fast_path()`` says which).
 """
 from __future__ import annotations
 
+import functools
 import io
+from typing import Optional
 
 import numpy as np
 
-__all__ = ["format_17g", "format_17g_slow", "FAST"]
+__all__ = ["format_17g", "format_17g_slow", "fast_path"]
 
 _LD = np.longdouble
 _K0 = -400                                   # the table holds 10**k for k >= _K0
@@ -57,18 +59,23 @@ def _words(texts) -> np.ndarray:
     return np.array(texts, dtype="S8").view(np.uint64)
 
 
-def _tables():
+def _tables() -> dict:
     t = {"pow": np.array([f"1e{k}" for k in range(_K0, -_K0)], dtype=_LD)}
-    four = [f"{g:04d}" for g in range(10000)]
-    t["tz"] = np.array([4 - len(s.rstrip("0")) for s in four], dtype=np.int64)
+    four = np.array([[ord(c) for c in f"{g:04d}"] for g in range(10000)], dtype=np.uint8)
+    t["tz"] = np.array([4 - len(f"{g:04d}".rstrip("0")) for g in range(10000)],
+                       dtype=np.int64)
     # group words: index (keep * 5 + dot) * 10000 + g; the first `keep` digits of g,
-    # with "." after its digit dot - 1 (dot 0: none)
-    groups = []
+    # with "." after its digit dot - 1 (dot 0, or dot > keep: none)
+    group = np.zeros((5, 5, 10000, 8), np.uint8)
     for keep in range(5):
         for dot in range(5):
-            groups += [s[:keep] if not (0 < dot <= keep) else
-                       s[:dot] + "." + s[dot:keep] for s in four]
-    t["group"] = _words([g.encode() for g in groups])
+            if 0 < dot <= keep:
+                group[keep, dot, :, :dot] = four[:, :dot]
+                group[keep, dot, :, dot] = ord(".")
+                group[keep, dot, :, dot + 1:keep + 1] = four[:, dot:keep]
+            else:
+                group[keep, dot, :, :keep] = four[:, :keep]
+    t["group"] = group.reshape(-1, 8).view(np.uint64).ravel()
     # head words: index ((sign * 5 + lead) * 10 + d0) * 2 + dot0; lead 0: none, lead
     # 1 + z: "0." and z zeros before the digits (-4 <= E < 0)
     head = []
@@ -79,16 +86,55 @@ def _tables():
                     pre = "" if lead == 0 else "0." + "0" * (lead - 1)
                     head.append(f"{sign}{pre}{d0}{dot0}".encode())
     t["head"] = _words(head)
-    # tail words: index code * 2 + last; code 0: no exponent, 1 + E - _K0: "e+XX"
+    # tail words: index (E - _K0) * 2 + last: "e+XX" where %g takes exponent
+    # notation (E < -4 or E >= 17), then the delimiter
     tail = []
-    for code in range(1 + 2 * -_K0):
-        ex = "" if code == 0 else f"e{code - 1 + _K0:+03d}"
+    for e in range(_K0, -_K0):
+        ex = "" if -4 <= e < 17 else f"e{e:+03d}"
         tail += [f"{ex},".encode(), f"{ex}\n".encode()]
     t["tail"] = _words(tail)
+    # the significant digits L of D from its groups: max(1, sig[j][g_j])
+    g = np.arange(10000)
+    t["sig"] = [np.where(g > 0, 1 + 4 * j + 4 - t["tz"], 0) for j in range(4)]
+    # the layout of a value from its class of E (0..16 "123.4": E itself; 17..20
+    # "0.001": 16 - E; 21: exponent notation) and L: code = class * 17 + L - 1
+    t["eclass"] = np.array([21] + [16 - e for e in range(-4, 0)] + list(range(17)) + [21],
+                           dtype=np.int64)        # index clip(E, -5, 17) + 5
+    head_base = np.zeros(22 * 17, np.int64)
+    group_base = np.zeros((4, 22 * 17), np.int64)
+    for ec in range(22):
+        for L in range(1, 18):
+            code = ec * 17 + L - 1
+            if ec <= 16:                          # E = ec: the point after digit E
+                keep, dp, dot, lead = max(L, ec + 1), ec, L > ec + 1, 0
+            elif ec <= 20:                        # "0." and ec - 17 zeros
+                keep, dp, dot, lead = L, 0, False, ec - 16
+            else:
+                keep, dp, dot, lead = L, 0, L > 1, 0
+            head_base[code] = lead * 20 + (dot and dp == 0)
+            for j in range(4):
+                first = 1 + 4 * j
+                kj = min(max(keep - first, 0), 4)
+                pj = dp - first
+                dj = pj + 1 if dot and 0 <= pj < 4 else 0
+                group_base[j, code] = (kj * 5 + dj) * 10000
+    t["head_base"], t["group_base"] = head_base, group_base
     return t
 
 
-_T = _tables()
+@functools.lru_cache(maxsize=None)
+def _state() -> Optional[dict]:
+    """The tables, made at the first use, or ``None`` where the fast path is not
+    exact (``fast_path``)."""
+    if np.finfo(_LD).nmant < 63:
+        return None
+    tables = _tables()
+    return tables if _check(tables) else None
+
+
+def fast_path() -> bool:
+    """Whether ``format_17g`` takes the vectorised path on this machine."""
+    return _state() is not None
 
 
 def format_17g(rows: np.ndarray, delimiter: str = ",") -> bytes:
@@ -96,18 +142,18 @@ def format_17g(rows: np.ndarray, delimiter: str = ",") -> bytes:
     rows = np.ascontiguousarray(rows, dtype=np.float64)
     if rows.ndim != 2 or not rows.size:
         return format_17g_slow(rows, delimiter)
-    if not FAST or delimiter != ",":
+    tables = _state()
+    if tables is None or delimiter != ",":
         return format_17g_slow(rows, delimiter)
     step = max(1, _BLOCK // rows.shape[1])
-    return b"".join(_fast(rows[i:i + step]) for i in range(0, len(rows), step))
+    return b"".join(_fast(rows[i:i + step], tables) for i in range(0, len(rows), step))
 
 
 #: values formatted at a time: the temporaries stay in the processor's cache
 _BLOCK = 16384
 
 
-def _fast(rows: np.ndarray) -> bytes:
-    T = _T
+def _fast(rows: np.ndarray, T: dict) -> bytes:
     n_rows, n_cols = rows.shape
     x = rows.ravel()
     n = x.size
@@ -143,59 +189,42 @@ def _fast(rows: np.ndarray) -> bytes:
     g2 = q3 - q2 * 10000
     g0 = q2 // 10000
     g1 = q2 - g0 * 10000
-    tz = np.where(g4 != 0, T["tz"][g4], 4 + np.where(
-        g3 != 0, T["tz"][g3], 4 + np.where(g2 != 0, T["tz"][g2], 4 + np.where(
-            g1 != 0, T["tz"][g1], 4))))
-    L = 17 - tz                                  # significant digits (1 for zero)
-    fixed = (e >= -4) & (e < 17)
-    whole = fixed & (e >= 0)                     # "123.45", "100"
-    small = fixed & (e < 0)                      # "0.00123"
-    expo = ~fixed                                # "1.5e-07"
-    keep = np.where(whole, np.maximum(L, e + 1), L)
-    dp = np.where(whole, e, 0)                   # the point follows digit dp ...
-    dot = np.where(whole, L > e + 1, expo & (L > 1))   # ... if there is one
+    sig = T["sig"]
+    L = np.maximum(np.maximum(sig[0][g1], sig[1][g2]), np.maximum(sig[2][g3], sig[3][g4]))
+    np.maximum(L, 1, out=L)                      # significant digits (1 for zero)
+    code = T["eclass"][np.clip(e, -5, 17) + 5] * 17 + (L - 1)
     out = np.empty((n, 6), np.uint64)
-    lead = np.where(small, -e, 0)                # 1 + the zeros after "0."
-    out[:, 0] = T["head"][((np.signbit(x) * 5 + lead) * 10 + g0) * 2 + (dot & (dp == 0))]
+    out[:, 0] = T["head"][T["head_base"][code] + np.signbit(x) * 100 + g0 * 2]
     for j, g in enumerate((g1, g2, g3, g4)):
-        first = 1 + 4 * j                        # the index of the group's first digit
-        kj = np.clip(keep - first, 0, 4)
-        pj = dp - first
-        dj = np.where(dot & (pj >= 0) & (pj < 4), pj + 1, 0)
-        out[:, 1 + j] = T["group"][(kj * 5 + dj) * 10000 + g]
-    code = np.where(expo, 1 + e - _K0, 0)
+        out[:, 1 + j] = T["group"][T["group_base"][j][code] + g]
     last = np.zeros((n_rows, n_cols), np.int64)
     last[:, -1] = 1
-    out[:, 5] = T["tail"][code * 2 + last.ravel()]
+    last = last.ravel()
+    out[:, 5] = T["tail"][(e - _K0) * 2 + last]
     k = np.flatnonzero(slow)
     if len(k):
         text = np.array(["%.17g" % v for v in x[k].tolist()], dtype="S24")
         out[k, :3] = text.view(np.uint64).reshape(len(k), 3)
         out[k, 3:5] = 0
-        out[k, 5] = T["tail"][last.ravel()[k]]
+        out[k, 5] = T["tail"][-_K0 * 2 + last[k]]
     flat = out.view(np.uint8).ravel()
     return flat[flat != 0].tobytes()
 
 
-def _check() -> bool:
-    """Whether the fast path gives Python's text for a spread of values: every
-    binary exponent, powers of ten and their neighbours, halves, zeros, inf, nan."""
-    if np.finfo(_LD).nmant < 63:
-        return False
+def _check(tables: dict) -> bool:
+    """Whether the fast path gives Python's text for a spread of values: random bit
+    patterns (every binary exponent), powers of ten and their neighbours, halves,
+    multiples of a step, zeros, inf, nan, the extremes."""
     rng = np.random.default_rng(17)
-    bits = rng.integers(0, 2 ** 63, size=2048, dtype=np.uint64)
-    vals = [bits.view(np.float64), -bits.view(np.float64),
-            10.0 ** np.arange(-30, 30), np.nextafter(10.0 ** np.arange(-30, 30), 0),
-            np.arange(-20, 21) * 0.5, np.arange(0, 2000) * 0.005,
-            np.array([0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, 1.7976931348623157e308,
-                      1e16, 1e17, 9.9999999999999995e-5, 1e-4, 99999999999999999.0])]
-    x = np.concatenate(vals)
+    bits = rng.integers(0, 2 ** 63, size=2048, dtype=np.uint64).view(np.float64)
+    tens = 10.0 ** np.arange(-30, 30)
+    x = np.concatenate([
+        bits, -bits, tens, np.nextafter(tens, 0), np.arange(-20, 21) * 0.5,
+        np.arange(0, 2000) * 0.005,
+        [0.0, -0.0, np.inf, -np.inf, np.nan, 5e-324, 1.7976931348623157e308, 1e16, 1e17,
+         9.9999999999999995e-5, 1e-4, 99999999999999999.0]])
     x = x[: len(x) // 4 * 4].reshape(-1, 4)
     try:
-        return _fast(x) == format_17g_slow(x)
+        return _fast(x, tables) == format_17g_slow(x)
     except Exception:  # noqa: BLE001 - any failure: the slow path serves
         return False
-
-
-#: whether ``format_17g`` takes the vectorised path on this machine
-FAST = _check()
