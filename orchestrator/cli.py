@@ -425,9 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "metrics read (the reference, every robot's pose, each "
                         "controller's v, omega, e_L, e_Psi, sliding variables and "
                         "guard_hits), every 10th row, and every row in the 0.5 s zoom "
-                        "window from t = 20 s: about 3 MB for 160 s; a network without "
+                        "window from t = 20 s: 3.4 MB for the 160 s wedge; a network without "
                         "a formation records every output. all: every output at every "
-                        "row (about 46 MB for the 160 s wedge). The metrics see every "
+                        "row (48 MB for the 160 s wedge). The metrics see every "
                         "row either way")
     r.add_argument("--output-variables", nargs="+", metavar="PATTERN",
                    help="record exactly the outputs matching these globs, e.g. "

@@ -163,7 +163,7 @@ def run_example(capsys, tmp_path, backend):
     out = tmp_path / backend
     code, stdout, err = run_cli(capsys, "run", "kinematic", "--stop", "4", "--swap",
                                 f"j_ctrl={EXAMPLE_REF}", "--backend", backend,
-                                "--out", out, "--quiet")
+                                "--out", out, "--quiet", "--record", "all")
     assert code == 0, err
     return np.loadtxt(out / "results.csv", delimiter=",", skiprows=1), err
 

@@ -60,7 +60,7 @@ def test_libcosim_writes_a_run_folder_like_run(wedge_ssp, tmp_path):
     from orchestrator.cli import main
     ours = tmp_path / "ours"
     assert main(["run", str(wedge_ssp), "--stepping", "jacobi", "--out", str(ours),
-                 "--quiet"]) == 0
+                 "--quiet", "--record", "all"]) == 0
     ocols, orows = read_csv(ours / "results.csv")
     for c in ("j.x", "j_ctrl.v", "l_ctrl.e_L"):
         assert np.max(np.abs(rows[1:, cols.index(c)] - orows[1:, ocols.index(c)])) < 1e-9

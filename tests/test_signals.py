@@ -27,7 +27,7 @@ def start_run(tmp_path, *extra, out=None):
     out = out or tmp_path / "o"
     proc = subprocess.Popen(
         [sys.executable, "-m", "orchestrator", "run", *map(str, extra), "--out", str(out),
-         "--quiet"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+         "--quiet", "--record", "all"], stderr=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
         env=dict(os.environ, TMPDIR=str(own)))
     return proc, out, own
 
@@ -132,7 +132,7 @@ def test_a_signal_while_the_results_are_written_waits_for_them(tmp_path, fmu_pat
                                                               monkeypatch, caplog):
     from orchestrator.networks.formation import preset
     from orchestrator.running import store
-    from orchestrator.running.job import run_into
+    from orchestrator.running.job import OutputOptions, run_into
     real = store.OutputFolder.write_json
 
     def slow_write(self, final, data):
@@ -141,7 +141,7 @@ def test_a_signal_while_the_results_are_written_waits_for_them(tmp_path, fmu_pat
     monkeypatch.setattr(store.OutputFolder, "write_json", slow_write)
     net = preset("kinematic")
     net.experiment.stop = 1.0
-    result, s, error = run_into(net, tmp_path / "o")
+    result, s, error = run_into(net, tmp_path / "o", output=OutputOptions(record="all"))
     assert error is None and result.status == "ok"
     assert "stopped by SIGTERM while the results were written; they are complete" in (
         caplog.text)

@@ -12,6 +12,8 @@ for what ``paper`` keeps in its CSVs, and for what the figures say of thinned ro
   when the rest is thinned, so that the velocity zoom shows the chattering at the
   step itself: ``ZOOM_WIDTH`` seconds from ``t_settle`` (from ``t0`` when the run is
   shorter), known before the run, the one the zoom panels draw from thinned rows;
+- ``kept(k, t, every, whole)``: which rows a thinned recording keeps (the recorder's
+  rule, for any writer that thins rows: every ``every``-th and the windows whole);
 - ``thinning(t, step)``: from a run's times, every how many rows it kept and the
   windows it kept whole (what ``plot`` says on a figure drawn from thinned rows).
 
@@ -26,7 +28,7 @@ from typing import List, Optional, Sequence, Tuple
 import numpy as np
 
 __all__ = ["formation_info", "reader_columns", "READER_EVERY", "ZOOM_WIDTH",
-           "POSE", "CONTROLLER_OUTPUTS", "zoom_start", "whole_window", "thinning",
+           "POSE", "CONTROLLER_OUTPUTS", "zoom_start", "whole_window", "kept", "thinning",
            "thinning_note", "glob_literal"]
 
 #: rows kept of the reader's columns: 0.05 s at the paper's h = 0.005 s
@@ -83,6 +85,17 @@ def whole_window(t0: float, t_end: float, t_settle: float,
     ``zoom_start`` (the whole run when it is shorter)."""
     a = zoom_start(t0, t_end, t_settle, width)
     return a, min(a + width, t_end)
+
+
+def kept(k: np.ndarray, t: np.ndarray, every: int,
+         whole: Sequence[Tuple[float, float]] = ()) -> np.ndarray:
+    """Which of the rows ``k`` (their indices in the run) at times ``t`` [s] a thinned
+    recording keeps: every ``every``-th, and every one inside a ``whole`` window (the
+    recorder adds the run's last row)."""
+    mask = np.asarray(k) % every == 0
+    for a, b in whole:
+        mask |= (t >= a - 1e-9) & (t <= b + 1e-9)
+    return mask
 
 
 def thinning(t: np.ndarray, step: Optional[float] = None

@@ -32,7 +32,8 @@ from typing import Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..analysis.reader import READER_EVERY, glob_literal, reader_columns, whole_window
+from ..analysis.reader import (READER_EVERY, glob_literal, kept, reader_columns,
+                               whole_window)
 from ..errors import NetworkError
 from ..files import npz, parquet
 from ..files.csv import CsvStream
@@ -133,9 +134,7 @@ class DiskRecorder:
         if not n:
             return
         self.spill.write(chunk)
-        mask = np.arange(self.k, self.k + n) % self.interval == 0
-        for a, b in self.whole:
-            mask |= (chunk[:, 0] >= a - 1e-9) & (chunk[:, 0] <= b + 1e-9)
+        mask = kept(np.arange(self.k, self.k + n), chunk[:, 0], self.interval, self.whole)
         keep = chunk[mask]
         self._last = chunk[-1].copy()
         self.k += n
