@@ -137,3 +137,15 @@ def test_a_column_name_with_glob_characters_is_recorded_as_itself():
     formation = dict(FORMATION, controllers={"i": "i_ctrl", "j": "ctrl[j]"})
     variables, _, _ = recording("reader", [], None, outputs, formation, 0.0, 160.0, 20.0)
     assert select_columns(outputs, variables) == ["reference.x", "i.x", "j.x", "ctrl[j].v"]
+
+
+def test_a_robot_driven_through_another_block_keeps_its_controllers_columns_too():
+    """The obstacles preset: ROBOT_avoid drives the robot, ROBOT_ctrl (whose errors the
+    metrics read) feeds it."""
+    from orchestrator.running.recorder import recording
+    outputs = ["reference.x", "i.x", "j.x", "i_avoid.v", "i_avoid.clearance", "j_avoid.v",
+               "i_ctrl.v", "j_ctrl.e_L", "j_ctrl.e1"]
+    formation = dict(FORMATION, controllers={"i": "i_avoid", "j": "j_avoid"})
+    variables, _, _ = recording("reader", [], None, outputs, formation, 0.0, 160.0, 20.0)
+    assert select_columns(outputs, variables) == [
+        "reference.x", "i.x", "j.x", "i_avoid.v", "j_avoid.v", "i_ctrl.v", "j_ctrl.e_L"]

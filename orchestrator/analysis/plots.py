@@ -416,6 +416,8 @@ def _time_panels(runs, rows, title, ylabel, ylabel_units, robots_of):
             for r in robots_of(run):
                 c = run.ctrl(r)
                 y = run.col(f"{c}.{var}") if c else None
+                if y is None:           # a block between (avoidance): its controller's
+                    y = run.col(f"{r}_ctrl.{var}")
                 if y is not None:
                     ax.plot(run.t, y, color=colors.get(r, "0.3"), lw=0.7,
                             label=f"{r} (leader)" if r == run.leader else r)

@@ -4,9 +4,10 @@ for what ``paper`` keeps in its CSVs, and for what the figures say of thinned ro
 - ``formation_info(net)``: who follows whom, each robot's controller instance and
   block, and its look-ahead distance ``d`` (written beside a run as ``formation.json``);
 - ``reader_columns(info, columns)``: the columns ``plot``, ``animate`` and the
-  summary's metrics read: the reference's path, every robot's pose, and each
-  controller's commands ``v, omega``, formation errors ``e_L, e_Psi``, sliding
-  variables ``sigma1, sigma2, sigma_star1, sigma_star2`` and ``guard_hits``;
+  summary's metrics read: the reference's path, every robot's pose, and of the block
+  driving each robot and of its controller ``ROBOT_ctrl``, the commands ``v, omega``,
+  formation errors ``e_L, e_Psi``, sliding variables ``sigma1, sigma2, sigma_star1,
+  sigma_star2`` and ``guard_hits``;
 - ``READER_EVERY``: the rows kept of them, every 10th (0.05 s at h = 0.005 s);
 - ``whole_window(t0, t_end, t_settle)``: the time window whose rows are kept whole
   when the rest is thinned, so that the velocity zoom shows the chattering at the
@@ -63,8 +64,10 @@ def reader_columns(info: dict, columns: Sequence[str]) -> List[str]:
     robots = [info["leader"], *info["followers"]]
     want = {f"{info['reference']}.{v}" for v in POSE}
     want.update(f"{r}.{v}" for r in robots for v in POSE)
-    want.update(f"{info['controllers'].get(r, r + '_ctrl')}.{v}" for r in robots
-                for v in CONTROLLER_OUTPUTS)
+    # the block that drives each robot (an avoidance layer, say) and its controller
+    # ROBOT_ctrl, whose errors the metrics read
+    ctrl = {c for r in robots for c in (info["controllers"].get(r), f"{r}_ctrl") if c}
+    want.update(f"{c}.{v}" for c in ctrl for v in CONTROLLER_OUTPUTS)
     return [c for c in columns if c in want]
 
 
