@@ -19,7 +19,7 @@ trailing zeros of the fraction and a bare decimal point left out.
 
 Each value's text is assembled in six 8-byte words from tables (the sign and the
 leading digit, four groups of four digits with the decimal point where it falls, the
-exponent and the delimiter), padded with zero bytes that are then dropped.
+exponent and the delimiter), padded with zero bytes that are then dropped (``bytes.translate``).
 
 Where long double is no wider than double (Windows, macOS on arm64), or where the
 check at the first use finds any value formatted otherwise than Python formats it,
@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import io
+import threading
 from typing import Optional
 
 import numpy as np
@@ -95,7 +96,8 @@ def _tables() -> dict:
     t["tail"] = _words(tail)
     # the significant digits L of D from its groups: max(1, sig[j][g_j])
     g = np.arange(10000)
-    t["sig"] = [np.where(g > 0, 1 + 4 * j + 4 - t["tz"], 0) for j in range(4)]
+    t["sig"] = [np.where(g > 0, 1 + 4 * j + 4 - t["tz"], 0).astype(np.int8)
+                for j in range(4)]
     # the layout of a value from its class of E (0..16 "123.4": E itself; 17..20
     # "0.001": 16 - E; 21: exponent notation) and L: code = class * 17 + L - 1
     t["eclass"] = np.array([21] + [16 - e for e in range(-4, 0)] + list(range(17)) + [21],
@@ -146,14 +148,29 @@ def format_17g(rows: np.ndarray, delimiter: str = ",") -> bytes:
     if tables is None or delimiter != ",":
         return format_17g_slow(rows, delimiter)
     step = max(1, _BLOCK // rows.shape[1])
-    return b"".join(_fast(rows[i:i + step], tables) for i in range(0, len(rows), step))
+    scratch = _scratch(step * rows.shape[1])
+    return b"".join(_fast(rows[i:i + step], tables, scratch)
+                    for i in range(0, len(rows), step))
+
+
+_LOCAL = threading.local()
+
+
+def _scratch(values: int) -> bytearray:
+    """The words of ``values`` values, kept between calls (one per thread): a fresh
+    buffer of that size each time costs the kernel a page fault per 4 KiB, more
+    than filling it."""
+    buf = getattr(_LOCAL, "words", None)
+    if buf is None or len(buf) != values * 48:
+        buf = _LOCAL.words = bytearray(values * 48)
+    return buf
 
 
 #: values formatted at a time: the temporaries stay in the processor's cache
 _BLOCK = 16384
 
 
-def _fast(rows: np.ndarray, T: dict) -> bytes:
+def _fast(rows: np.ndarray, T: dict, scratch: Optional[bytearray] = None) -> bytes:
     n_rows, n_cols = rows.shape
     x = rows.ravel()
     n = x.size
@@ -192,8 +209,10 @@ def _fast(rows: np.ndarray, T: dict) -> bytes:
     sig = T["sig"]
     L = np.maximum(np.maximum(sig[0][g1], sig[1][g2]), np.maximum(sig[2][g3], sig[3][g4]))
     np.maximum(L, 1, out=L)                      # significant digits (1 for zero)
-    code = T["eclass"][np.clip(e, -5, 17) + 5] * 17 + (L - 1)
-    out = np.empty((n, 6), np.uint64)
+    code = T["eclass"][np.clip(e, -5, 17) + 5] * 17 + (L - 1).astype(np.int64)
+    if scratch is None or len(scratch) < n * 48:
+        scratch = bytearray(n * 48)
+    out = np.frombuffer(scratch, dtype=np.uint64, count=n * 6).reshape(n, 6)
     out[:, 0] = T["head"][T["head_base"][code] + np.signbit(x) * 100 + g0 * 2]
     for j, g in enumerate((g1, g2, g3, g4)):
         out[:, 1 + j] = T["group"][T["group_base"][j][code] + g]
@@ -203,12 +222,16 @@ def _fast(rows: np.ndarray, T: dict) -> bytes:
     out[:, 5] = T["tail"][(e - _K0) * 2 + last]
     k = np.flatnonzero(slow)
     if len(k):
-        text = np.array(["%.17g" % v for v in x[k].tolist()], dtype="S24")
-        out[k, :3] = text.view(np.uint64).reshape(len(k), 3)
+        # one % for all of them, each left-justified in 24 characters (no text of
+        # %.17g is longer, none has a space), the spaces then zero bytes
+        text = np.frombuffer(("%-24.17g" * len(k) % tuple(x[k].tolist())).encode("ascii"),
+                             dtype=np.uint8).reshape(len(k), 24)
+        out[k, :3] = np.where(text == 32, 0, text).astype(np.uint8).view(np.uint64)
         out[k, 3:5] = 0
         out[k, 5] = T["tail"][-_K0 * 2 + last[k]]
-    flat = out.view(np.uint8).ravel()
-    return flat[flat != 0].tobytes()
+    # the padding dropped: translate deletes in one pass, faster than a mask
+    del out
+    return (scratch if len(scratch) == n * 48 else scratch[:n * 48]).translate(None, b"\0")
 
 
 def _check(tables: dict) -> bool:
