@@ -149,3 +149,10 @@ def test_a_robot_driven_through_another_block_keeps_its_controllers_columns_too(
     variables, _, _ = recording("reader", [], None, outputs, formation, 0.0, 160.0, 20.0)
     assert select_columns(outputs, variables) == [
         "reference.x", "i.x", "j.x", "i_avoid.v", "j_avoid.v", "i_ctrl.v", "j_ctrl.e_L"]
+
+
+def test_an_interval_of_zero_is_refused_before_the_run(capsys, tmp_path):
+    from conftest import run_cli
+    code, _, err = run_cli(capsys, "run", "kinematic", "--backend", "inprocess", "--stop",
+                           "1", "--out", tmp_path / "o", "--quiet", "--output-interval", "0")
+    assert code == 2 and "--output-interval 0: use a whole number >= 1" in err

@@ -50,6 +50,14 @@ RECORDS = ("reader", "all")
 Window = Tuple[float, float]
 
 
+def check_interval(interval) -> int:
+    """``interval`` if it is a whole number >= 1; refused otherwise, naming it."""
+    if not isinstance(interval, int) or isinstance(interval, bool) or interval < 1:
+        raise NetworkError(f"--output-interval {interval!r}: use a whole number >= 1 "
+                           "(record every n-th row)")
+    return interval
+
+
 def recording(record: str, variables: Sequence[str], interval: Optional[int],
               columns: Sequence[str], formation: Optional[dict], t0: float, t_end: float,
               t_settle: float) -> Tuple[List[str], int, List[Window]]:
@@ -65,9 +73,9 @@ def recording(record: str, variables: Sequence[str], interval: Optional[int],
     if not variables and record == "reader" and formation is not None:
         variables = [glob_literal(c) for c in reader_columns(formation, columns)]
         interval = READER_EVERY if interval is None else interval
-    interval = 1 if interval is None else interval
+    interval = check_interval(1 if interval is None else interval)
     whole = []
-    if formation is not None and isinstance(interval, int) and interval > 1:
+    if formation is not None and interval > 1:
         whole = [whole_window(t0, t_end, t_settle)]
     return variables, interval, whole
 
@@ -97,10 +105,7 @@ class DiskRecorder:
                  whole: Sequence[Window] = ()) -> None:
         if fmt not in FORMATS:
             raise NetworkError(f"--format {fmt!r}: use one of {', '.join(FORMATS)}")
-        if not isinstance(interval, int) or isinstance(interval, bool) or interval < 1:
-            raise NetworkError(f"--output-interval {interval!r}: use a whole number >= 1 "
-                               "(record every n-th row)")
-        self.out, self.fmt, self.interval = out, fmt, interval
+        self.out, self.fmt, self.interval = out, fmt, check_interval(interval)
         self.whole = [(float(a), float(b)) for a, b in whole]
         self.columns = list(columns)
         self.chosen = select_columns(self.columns, variables)
