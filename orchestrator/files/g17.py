@@ -1,5 +1,5 @@
 """``%.17g`` of a whole array with numpy's vector operations: the bytes that
-``np.savetxt(fh, rows, fmt="%.17g", delimiter=",")`` writes, about four times faster
+``np.savetxt(fh, rows, fmt="%.17g", delimiter=",")`` writes, about three times faster
 (one Python ``%`` per value is most of a recorded run's time otherwise).
 
 ``format_17g(rows, delimiter=",")``: the lines of ``rows`` (a 2-D float64 array),
