@@ -82,3 +82,82 @@ def test_an_interval_that_is_not_a_whole_number_is_refused(tmp_path, bad):
     with OutputFolder(tmp_path / "o") as folder:
         with pytest.raises(NetworkError, match="--output-interval"):
             DiskRecorder(folder, COLUMNS, interval=bad)
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet", "npz"])
+def test_rows_inside_a_whole_window_are_all_kept_and_every_nth_elsewhere(tmp_path, fmt):
+    data, path, _ = record(tmp_path, fmt, interval=10, whole=[(1.0, 1.5)])
+    _, back = read(path, fmt)
+    t = data[:, 0]
+    keep = (np.arange(len(data)) % 10 == 0) | ((t >= 1.0 - 1e-9) & (t <= 1.5 + 1e-9))
+    keep[-1] = True
+    np.testing.assert_array_equal(back[:, 0], t[keep])
+    assert np.count_nonzero((back[:, 0] >= 1.0) & (back[:, 0] <= 1.5)) == 101
+
+
+FORMATION = {"reference": "reference", "leader": "i", "followers": {"j": "i"},
+             "controllers": {"i": "i_ctrl", "j": "j_ctrl"}}
+OUTPUTS = ["reference.x", "reference.y", "reference.theta", "reference.v", "disturbance.rho",
+           "i.x", "i.y", "i.theta", "j.x", "j.y", "j.theta", "i_ctrl.v", "i_ctrl.L",
+           "i_ctrl.e1", "j_ctrl.v", "j_ctrl.omega", "j_ctrl.e_L", "j_ctrl.sigma1", "j_ctrl.Psi"]
+
+
+def recorded(record, variables, interval, outputs, info, t0, t_end, t_settle):
+    """What a run records: the recorder's choice on the formation's suggestion (the
+    formation annotation's ``recording`` hook), as ``run_into`` asks for it."""
+    from orchestrator.formation.reader import recording as suggestion
+    from orchestrator.running.recorder import recording
+    s = None if info is None else suggestion(info, outputs, t0, t_end, t_settle)
+    return recording(record, variables, interval, s)
+
+
+def test_a_formation_records_the_readers_columns_every_10th_row_by_default():
+    variables, interval, whole = recorded("reader", [], None, OUTPUTS, FORMATION,
+                                           0.0, 160.0, 20.0)
+    assert select_columns(OUTPUTS, variables) == [
+        "reference.x", "reference.y", "reference.theta", "i.x", "i.y", "i.theta", "j.x",
+        "j.y", "j.theta", "i_ctrl.v", "j_ctrl.v", "j_ctrl.omega", "j_ctrl.e_L",
+        "j_ctrl.sigma1"]
+    assert (interval, whole) == (10, [(20.0, 20.5)])
+    # a short run keeps its first half second whole; an explicit interval is kept
+    assert recorded("reader", [], 4, OUTPUTS, FORMATION, 0.0, 5.0, 20.0)[1:] == (
+        4, [(0.0, 0.5)])
+
+
+def test_record_all_and_a_network_without_a_formation_record_every_output():
+    assert recorded("all", [], None, OUTPUTS, FORMATION, 0.0, 160.0, 20.0) == ([], 1, [])
+    assert recorded("reader", [], None, OUTPUTS, None, 0.0, 160.0, 20.0) == ([], 1, [])
+    # --output-variables chooses exactly, at every row
+    assert recorded("reader", ["j_ctrl.*"], None, OUTPUTS, FORMATION,
+                     0.0, 160.0, 20.0) == (["j_ctrl.*"], 1, [])
+    with pytest.raises(NetworkError, match="--record all and --output-variables"):
+        recorded("all", ["i.x"], None, OUTPUTS, FORMATION, 0.0, 160.0, 20.0)
+    with pytest.raises(NetworkError, match="--record 'some'"):
+        recorded("some", [], None, OUTPUTS, FORMATION, 0.0, 160.0, 20.0)
+
+
+def test_a_column_name_with_glob_characters_is_recorded_as_itself():
+    """A controller instance named ``ctrl[j]``: as a glob, ``ctrl[j].v`` would match
+    ``ctrlj.v`` and not itself."""
+    outputs = ["reference.x", "i.x", "j.x", "ctrl[j].v", "ctrlj.v"]
+    formation = dict(FORMATION, controllers={"i": "i_ctrl", "j": "ctrl[j]"})
+    variables, _, _ = recorded("reader", [], None, outputs, formation, 0.0, 160.0, 20.0)
+    assert select_columns(outputs, variables) == ["reference.x", "i.x", "j.x", "ctrl[j].v"]
+
+
+def test_a_robot_driven_through_another_block_keeps_its_controllers_columns_too():
+    """The obstacles preset: ROBOT_avoid drives the robot, ROBOT_ctrl (whose errors the
+    metrics read) feeds it."""
+    outputs = ["reference.x", "i.x", "j.x", "i_avoid.v", "i_avoid.clearance", "j_avoid.v",
+               "i_ctrl.v", "j_ctrl.e_L", "j_ctrl.e1"]
+    formation = dict(FORMATION, controllers={"i": "i_avoid", "j": "j_avoid"})
+    variables, _, _ = recorded("reader", [], None, outputs, formation, 0.0, 160.0, 20.0)
+    assert select_columns(outputs, variables) == [
+        "reference.x", "i.x", "j.x", "i_avoid.v", "j_avoid.v", "i_ctrl.v", "j_ctrl.e_L"]
+
+
+def test_an_interval_of_zero_is_refused_before_the_run(capsys, tmp_path):
+    from conftest import run_cli
+    code, _, err = run_cli(capsys, "run", "kinematic", "--backend", "inprocess", "--stop",
+                           "1", "--out", tmp_path / "o", "--quiet", "--output-interval", "0")
+    assert code == 2 and "--output-interval 0: use a whole number >= 1" in err

@@ -17,6 +17,7 @@ the runs of such a network, through the core's run hooks:
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Dict, List, Optional, Sequence, Tuple
 
@@ -30,8 +31,10 @@ from ..networks.ssp import attribute
 from ..running.observers import Bound, Counter
 from ..running.results import MissingColumn
 from .metrics import formation_metrics, metric_columns, window_is_empty
+from .reader import recording as reader_recording
 
-__all__ = ["Formation", "FORMATION", "DIVERGENCE_BOUND", "formation_of", "set_formation",
+__all__ = ["Formation", "FORMATION", "DIVERGENCE_BOUND", "formation_of", "formation_info",
+           "set_formation",
            "role_of"]
 
 #: default bound on each follower's |e_L| [m] in a network with a [formation]
@@ -51,6 +54,22 @@ def formation_of(net: Network) -> Optional[Formation]:
     """The network's formation, or None."""
     return net.annotations.get(FORMATION.name)
 
+
+
+def formation_info(net) -> Optional[dict]:
+    """What the figures need to know about ``net``'s formation (``None`` without one):
+    the tree, each robot's controller instance and block, and ``d`` [m]."""
+    f = formation_of(net)
+    if f is None:
+        return None
+    robots = [f.leader, *f.followers]
+    feeds = {c.dst: c.src.rsplit(".", 1)[0] for c in net.connections}
+    ctrl = {r: feeds.get(f"{r}.v", f"{r}_ctrl") for r in robots}
+    blocks = {r: Path(str(net.blocks[c].fmu)).stem for r, c in ctrl.items() if c in net.blocks}
+    d = {r: net.blocks[r].parameters.get("d") for r in robots if r in net.blocks}
+    return {"reference": f.reference, "leader": f.leader, "followers": dict(f.followers),
+            "controllers": ctrl, "blocks": blocks,
+            "d": {r: float(v) for r, v in d.items() if v is not None}}
 
 def set_formation(net: Network, formation: Optional[Formation]) -> None:
     """Give ``net`` the formation (None: take it away)."""
@@ -142,6 +161,13 @@ class FormationAnnotation(Annotation):
 
     def kept_columns(self, f: Formation) -> List[str]:
         return metric_columns(f)
+
+    def recording(self, net, f: Formation, columns, t0: float, t_end: float,
+                  t_settle: Optional[float]):
+        """The columns the figures, the animation and the metrics read, every 10th
+        row, and the zoom window at every row (``formation.reader``)."""
+        t_settle = T_SETTLE if t_settle is None else t_settle
+        return reader_recording(formation_info(net), columns, t0, t_end, t_settle)
 
     def summary(self, f: Formation, result, t_settle: Optional[float], rows: int) -> dict:
         """``t_settle`` (the paper's ``T_SETTLE`` when None) and, when rows were

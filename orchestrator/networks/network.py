@@ -160,7 +160,11 @@ class Annotation:
       ``Counter``) the master adds to the user's ``--limit`` bounds, and
       ``describe(value, column)``: what a column past a bound means, for any bound;
       ``kept_columns(value)``: the columns its summary part reads (a run recorded to
-      disk keeps them); ``summary(value, result, t_settle, rows)``: its part of
+      disk keeps them); ``recording(net, value, columns, t0, t_end, t_settle)``: what
+      a run records by default (``--record reader``), as ``(columns, every, whole)``:
+      the columns its readers use, every how many rows, and the time windows kept at
+      every row whenever rows are thinned (``None``: every output at every row);
+      ``summary(value, result, t_settle, rows)``: its part of
       ``summary.json`` (``t_settle`` as the caller gave it, None for the layer's
       default; ``rows`` recorded).
     """
@@ -192,6 +196,10 @@ class Annotation:
 
     def kept_columns(self, value) -> List[str]:
         return []
+
+    def recording(self, net: "Network", value, columns: Sequence[str], t0: float,
+                  t_end: float, t_settle: Optional[float]):
+        return None
 
     def summary(self, value, result, t_settle: Optional[float], rows: int) -> dict:
         return {}

@@ -23,14 +23,14 @@ import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence, Tuple, Union
+from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 from ..errors import OrchestratorError, RunInterrupted, SimulationError
 from ..fmi.units import fmu_logger
 from ..networks.network import annotation_kind
 from .master import RunOptions, simulate
 from .observers import Observer, RunInfo
-from .recorder import DiskRecorder, check_interval
+from .recorder import DiskRecorder, recording
 from .results import MissingColumn, RunResult, summary
 from .signals import stop_signals
 from .store import MAX_ROWS, OutputFolder, check_capacity, remove_stale_temp_dirs
@@ -42,11 +42,12 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class OutputOptions:
-    """What a run writes: ``--output-variables``, ``--output-interval``, ``--format``,
-    ``--max-rows``."""
+    """What a run writes: ``--record``, ``--output-variables``, ``--output-interval``
+    (``None``: the record's own), ``--format``, ``--max-rows`` (``recorder.recording``)."""
 
     variables: List[str] = field(default_factory=list)
-    interval: int = 1
+    interval: Optional[int] = None
+    record: str = "reader"
     fmt: str = "csv"
     max_rows: int = MAX_ROWS
 
@@ -55,19 +56,25 @@ class DiskObserver(Observer):
     """The master's observer that streams to a ``DiskRecorder``."""
 
     def __init__(self, folder: OutputFolder, output: OutputOptions,
-                 metric_cols: Sequence[str] = ()) -> None:
+                 metric_cols: Sequence[str] = (),
+                 suggest: Callable = lambda columns, t0, t_end: None) -> None:
+        """``suggest(columns, t0, t_end)``: what the network's annotations would record
+        by default (``Annotation.recording``), or None."""
         self.folder, self.output, self.metric_cols = folder, output, list(metric_cols)
+        self.suggest = suggest
         self.recorder: Optional[DiskRecorder] = None
 
     def start(self, info: RunInfo) -> None:
         o = self.output
-        check_interval(o.interval)          # before it divides
-        kept = -(-(info.n_steps + 1) // o.interval)
+        variables, interval, whole = recording(
+            o.record, o.variables, o.interval,
+            self.suggest(info.columns, info.start, info.start + info.n_steps * info.step))
+        kept = -(-(info.n_steps + 1) // interval)
         check_capacity(self.folder.path, info.n_steps + 1, len(info.columns), o.max_rows)
         if kept > o.max_rows:       # pragma: no cover - implied by the check above
             raise SimulationError(f"{kept} rows over --max-rows {o.max_rows}")
-        self.recorder = DiskRecorder(self.folder, info.columns, o.variables, o.interval,
-                                     o.fmt, self.metric_cols)
+        self.recorder = DiskRecorder(self.folder, info.columns, variables, interval,
+                                     o.fmt, self.metric_cols, whole)
 
     def record(self, rows, first) -> None:
         self.recorder.rows(rows)
@@ -93,7 +100,16 @@ def run_into(net, out: Path, *, force: bool = False, options: Optional[RunOption
             _MessageLog(folder) as messages:
         cols = [c for name, value in net.annotations.items()
                 for c in annotation_kind(name).kept_columns(value)]
-        disk = DiskObserver(folder, output, cols)
+
+        def suggest(columns, t0, t_end):
+            # what the annotations' readers use (the first that says)
+            for name, value in net.annotations.items():
+                s = annotation_kind(name).recording(net, value, columns, t0, t_end,
+                                                    t_settle)
+                if s is not None:
+                    return s
+            return None
+        disk = DiskObserver(folder, output, cols, suggest)
         ours = dataclasses.replace(options, observers=[*options.observers, disk],
                                    keep_rows=False)
         error: Optional[Union[SimulationError, RunInterrupted]] = None

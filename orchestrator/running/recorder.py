@@ -4,7 +4,8 @@
 column, rows ``k`` in order) and writes, into an ``OutputFolder``:
 
 - the chosen columns (``variables``: globs such as ``"*_ctrl.e_L"``; default all),
-- every ``interval``-th row (``k = 0, n, 2n, ...``) and always the last one,
+- every ``interval``-th row (``k = 0, n, 2n, ...``), every row whose time is inside
+  one of the ``whole`` windows, and always the last one,
 - as CSV (fmpy's layout, streamed), Parquet (one row group per chunk, streamed) or
   NPZ (one array per column, assembled from the spill at the end), each written by
   its module in ``orchestrator.files`` and read back by ``files.folder.RunFolder``;
@@ -12,14 +13,23 @@ column, rows ``k`` in order) and writes, into an ``OutputFolder``:
 and keeps, for the metrics, every row of the columns they need in a ``ColumnSpill``,
 so the metrics see the whole run whatever was chosen for the file, and a run's memory
 does not grow with its length.
+
+``recording(record, variables, interval, suggested)`` says what a run records when
+asked ``--record reader`` (the default: what the network's annotations suggest,
+``Annotation.recording``: for a formation, the columns its readers use every 10th
+row), ``--record all`` (every output at every row) or ``--output-variables``
+(exactly those); a network whose annotations suggest nothing records every output.
+Whenever rows are thinned, the windows the suggestion names are kept at every row
+(``kept``: the one rule of which rows a thinned recording keeps).
 """
 from __future__ import annotations
 
 import fnmatch
 import functools
 import os
+import re
 from pathlib import Path
-from typing import Iterable, List, Optional, Sequence
+from typing import Iterable, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -29,10 +39,59 @@ from ..files.csv import CsvStream
 from ..files.folder import RESULT_FILES
 from .store import ColumnSpill, OutputFolder
 
-__all__ = ["DiskRecorder", "FORMATS", "select_columns", "RESULT_FILES", "check_interval"]
+__all__ = ["DiskRecorder", "FORMATS", "RECORDS", "select_columns", "recording", "kept",
+           "glob_literal", "RESULT_FILES", "check_interval"]
 
 FORMATS = tuple(RESULT_FILES)
+#: ``--record``: what a reader uses (the default), or every output at every row
+RECORDS = ("reader", "all")
 
+Window = Tuple[float, float]
+
+
+def check_interval(interval) -> int:
+    """``interval`` if it is a whole number >= 1; refused otherwise, naming it."""
+    if not isinstance(interval, int) or isinstance(interval, bool) or interval < 1:
+        raise NetworkError(f"--output-interval {interval!r}: use a whole number >= 1 "
+                           "(record every n-th row)")
+    return interval
+
+
+def glob_literal(name: str) -> str:
+    """``name`` as a glob that matches only itself (``*``, ``?``, ``[`` bracketed)."""
+    return re.sub(r"([*?\[])", r"[\1]", name)
+
+
+def kept(k: np.ndarray, t: np.ndarray, every: int,
+         whole: Sequence[Window] = ()) -> np.ndarray:
+    """Which of the rows ``k`` (their indices in the run) at times ``t`` [s] a thinned
+    recording keeps: every ``every``-th, and every one inside a ``whole`` window (the
+    recorder adds the run's last row)."""
+    mask = np.asarray(k) % every == 0
+    for a, b in whole:
+        mask |= (t >= a - 1e-9) & (t <= b + 1e-9)
+    return mask
+
+
+def recording(record: str, variables: Sequence[str], interval: Optional[int],
+              suggested: Optional[Tuple[Sequence[str], int, Sequence[Window]]]
+              ) -> Tuple[List[str], int, List[Window]]:
+    """``(variables, interval, whole)`` for ``DiskRecorder`` (see the module):
+    ``suggested`` is the annotations' ``(columns, every, whole)`` or None; ``interval``
+    ``None`` is the record's own (the suggestion's ``every`` for its columns, 1
+    otherwise)."""
+    if record not in RECORDS:
+        raise NetworkError(f"--record {record!r}: use one of {', '.join(RECORDS)}")
+    variables = [v for v in variables or [] if v]
+    if variables and record == "all":
+        raise NetworkError("--record all and --output-variables: give one of them "
+                           "(--output-variables records exactly what it names)")
+    if not variables and record == "reader" and suggested is not None:
+        variables = [glob_literal(c) for c in suggested[0]]
+        interval = suggested[1] if interval is None else interval
+    interval = check_interval(1 if interval is None else interval)
+    whole = list(suggested[2]) if suggested is not None and interval > 1 else []
+    return variables, interval, whole
 
 def select_columns(columns: Sequence[str], patterns: Optional[Iterable[str]]) -> List[str]:
     """The columns matching any of ``patterns`` (globs), in the run's order; all when
@@ -50,23 +109,17 @@ def select_columns(columns: Sequence[str], patterns: Optional[Iterable[str]]) ->
     return [c for c in columns if c in chosen]
 
 
-def check_interval(interval) -> None:
-    """``--output-interval``: a whole number >= 1, or one ``NetworkError``."""
-    if not isinstance(interval, int) or isinstance(interval, bool) or interval < 1:
-        raise NetworkError(f"--output-interval {interval!r}: use a whole number >= 1 "
-                           "(record every n-th row)")
-
-
 class DiskRecorder:
     """See the module's docstring. ``rows(chunk)`` for each chunk, then ``close()``."""
 
     def __init__(self, out: OutputFolder, columns: Sequence[str],
                  variables: Optional[Iterable[str]] = None, interval: int = 1,
-                 fmt: str = "csv", metric_columns: Iterable[str] = ()) -> None:
+                 fmt: str = "csv", metric_columns: Iterable[str] = (),
+                 whole: Sequence[Window] = ()) -> None:
         if fmt not in FORMATS:
             raise NetworkError(f"--format {fmt!r}: use one of {', '.join(FORMATS)}")
-        check_interval(interval)
-        self.out, self.fmt, self.interval = out, fmt, interval
+        self.out, self.fmt, self.interval = out, fmt, check_interval(interval)
+        self.whole = [(float(a), float(b)) for a, b in whole]
         self.columns = list(columns)
         self.chosen = select_columns(self.columns, variables)
         index = {c: k for k, c in enumerate(["time", *self.columns])}
@@ -99,11 +152,11 @@ class DiskRecorder:
         if not n:
             return
         self.spill.write(chunk)
-        ks = np.arange(self.k, self.k + n)
-        keep = chunk[ks % self.interval == 0]
+        mask = kept(np.arange(self.k, self.k + n), chunk[:, 0], self.interval, self.whole)
+        keep = chunk[mask]
         self._last = chunk[-1].copy()
         self.k += n
-        self._last_kept = (self.k - 1) % self.interval == 0
+        self._last_kept = bool(mask[-1])
         if len(keep):
             self._write(keep if self._all else keep[:, self._pick])
 
