@@ -59,7 +59,12 @@ def test_compare_runs_a_user_block_beside_the_builtins_in_both_scenarios(capsys,
     from orchestrator.analysis.plots import load_run
     for r in runs.values():
         run = load_run(out / r["folder"])
-        assert len(run.t) == 41 and run.t[-1] == 2.0      # every 10th row, and the last
+        # every 10th row, every row of the zoom window from t_settle = 1 s for 0.5 s,
+        # and the last
+        k = np.round(run.t / 0.005).astype(int)
+        inside = (run.t >= 1.0 - 1e-9) & (run.t <= 1.5 + 1e-9)
+        assert np.all((k % 10 == 0) | inside) and np.count_nonzero(inside) == 101
+        assert len(run.t) == 20 + 101 + 10 and run.t[-1] == 2.0
         assert json.loads((out / r["folder"] / "summary.json").read_text())["rows"] == 401
     md = (out / "compare.md").read_text()
     assert "| PFollower |" in md and "## disturbed" in md
