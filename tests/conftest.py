@@ -8,6 +8,8 @@ import tempfile
 
 import pytest
 
+from orchestrator.networks.network import Network
+
 # A temporary folder of this test session alone (inherited by the runs it starts), so
 # that the leak checks below see only our own folders, not those of other
 # formation-cosim processes running on the same machine at the same time.
@@ -221,3 +223,167 @@ def closed_loop(cls, T, h=0.005, rho=0.0, each=None, **params):
         return a
     return {n: a[:, k] for k, n in enumerate(["t"] + [o.name for o in cls.OUTPUTS])}
 
+
+# -- plain blocks for the master's tests, run in process (test_master*, test_observers,
+# test_stepping, test_run_options): a clock that can fail in every way a block can, and
+# followers of it
+BLOCKS = '''
+import math
+import signal
+import time
+
+from blocks import Block, Input, Output, Param
+
+
+class Clock(Block):
+    """Outputs the time point it was stepped to and the step it was given."""
+    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: a fault"),
+                  Param("mode", 0.0, "1", "0 raise in step, 1 nan, 2 sleep, 3 SIGINT, "
+                                           "4 raise in evaluate, 5 counter, "
+                                           "6 KeyboardInterrupt in step, 7 SIGINT while "
+                                           "its outputs are read"),)
+    OUTPUTS = (Output("t", "s", "the time point"), Output("h", "s", "the last step"),
+               Output("y", "1", "t, or a fault"), Output("guard_hits", "1", "a counter"))
+
+    def _reset(self, start_time):
+        self.now, self.last_h, self.hits, self.signalled = start_time, 0.0, 0.0, False
+
+    def _bad(self):
+        return self.now >= self.bad_at - 1e-12
+
+    def _evaluate(self):
+        y = self.now
+        if self._bad() and self.mode == 1:
+            y = math.nan
+        if self._bad() and self.mode == 4:
+            raise ValueError("no output here")
+        if self._bad() and self.mode == 7 and not self.signalled:
+            self.signalled = True
+            signal.raise_signal(signal.SIGINT)
+        return (self.now, self.last_h, y, self.hits)
+
+    def _advance(self, t, h):
+        if self._bad():
+            if self.mode == 0:
+                raise RuntimeError("boom")
+            if self.mode == 2:
+                time.sleep(0.25)
+            if self.mode == 3:
+                signal.raise_signal(signal.SIGINT)
+                time.sleep(3.0)          # not reached: the signal ends the step at once
+            if self.mode == 5:
+                self.hits += 1.0
+            if self.mode == 6:
+                raise KeyboardInterrupt
+        self.now, self.last_h = t + h, h
+
+
+class Echo(Block):
+    """y = g u + 1, g = 0.5 before bad_at and 2 from then on: two of them wired into a
+    loop have a fixed point until bad_at and none after."""
+    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: g = gain"),
+                  Param("gain", 2.0, "1", "g from bad_at on"))
+    INPUTS = (Input("u", 0.0, "1", "input"),)
+    OUTPUTS = (Output("y", "1", "g u + 1", ("u",)),)
+
+    def _reset(self, start_time):
+        self.now = start_time
+
+    def _evaluate(self):
+        g = self.gain if self.now >= self.bad_at - 1e-12 else 0.5
+        return (g * self.u + 1.0,)
+
+    def _advance(self, t, h):
+        self.now = t + h
+
+
+class Sink(Block):
+    """s = the integral of u, by one forward step a communication step: u is reflected
+    by no output at once."""
+    INPUTS = (Input("u", 0.0, "1", "input"),)
+    OUTPUTS = (Output("s", "1", "the integral of u"),)
+
+    def _reset(self, start_time):
+        self.s = 0.0
+
+    def _evaluate(self):
+        return (self.s,)
+
+    def _advance(self, t, h):
+        self.s += self.u * h
+
+
+class Follow(Block):
+    """e_L = u (a follower's error, for the bounds), y = 2 u."""
+    INPUTS = (Input("u", 0.0, "1", "input"),)
+    OUTPUTS = (Output("e_L", "m", "the input", ("u",)), Output("y", "1", "twice it", ("u",)))
+
+    def _reset(self, start_time):
+        pass
+
+    def _evaluate(self):
+        return (self.u, 2.0 * self.u)
+
+    def _advance(self, t, h):
+        pass
+'''
+
+
+@pytest.fixture
+def blocks(tmp_path):
+    """The file of the plain blocks above, in the test's own folder."""
+    path = tmp_path / "pinned_blocks.py"
+    path.write_text(BLOCKS)
+    return path
+
+
+def clock_net(blocks, stop=1.0, step=0.1, start=0.0, follower_first=False, **params):
+    """A clock ``c`` and a follower ``f`` of its ``y``, on ``[start, stop]`` by ``step``."""
+    net = Network(name="clock")
+    net.experiment.start, net.experiment.stop, net.experiment.step = start, stop, step
+    if follower_first:
+        net.add("f", f"{blocks}:Follow")
+    net.add("c", f"{blocks}:Clock", **params)
+    if not follower_first:
+        net.add("f", f"{blocks}:Follow")
+    net.connect("c.y", "f.u")
+    return net
+
+
+# -- each call's status, through a wrapper of the units ----------------------------------
+def failing(unit, call, status, when):
+    """``unit``'s ``call`` (get, set, step) returns ``status`` from ``when`` s on."""
+    block = unit.block
+    if call == "get":
+        reader = unit.reader
+
+        def read(*x):
+            get, buf = reader(*x)
+
+            def get_():
+                done = get()
+                return status if block.now >= when - 1e-12 else done
+            return get_, buf
+        unit.reader = read
+    elif call == "set":
+        pusher = unit.pusher
+
+        def push(*x):
+            set_ = pusher(*x)
+
+            def set__():
+                done = set_()
+                return status if block.u >= when - 1e-12 else done
+            return set__
+        unit.pusher = push
+    else:
+        stepper = unit.stepper
+
+        def steps():
+            step = stepper()
+
+            def step_(t, h, flag):
+                done = step(t, h, flag)
+                return status if t >= when - 1e-12 else done
+            return step_
+        unit.stepper = steps

@@ -1,5 +1,6 @@
 """The master: FMU backend = in-process backend, zero delay against a monolithic loop,
-algebraic loops refused, every output at every t_k."""
+algebraic loops refused, every output at every t_k; a missing FMU named by its block,
+an input left unconnected, and a layer of its own plugged in through an annotation."""
 import math
 
 import numpy as np
@@ -8,9 +9,12 @@ import pytest
 from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS, Sbsmc
 from orchestrator.errors import NetworkError, SimulationError
 from orchestrator.formation.builder import preset
-from orchestrator.running.master import simulate
 from orchestrator.networks.network import Network
+from orchestrator.running.job import OutputOptions
+from orchestrator.running.master import RunOptions, simulate
 from plant import WmrPlant
+
+from conftest import clock_net
 
 
 @pytest.mark.parametrize("controller", ["sbsmc", "afsbsmc"])
@@ -188,3 +192,97 @@ def test_a_plain_block_gets_each_input_value_of_the_same_time_point(tmp_path, co
     expected = np.concatenate([[0.0], np.cumsum(rho[:-1] * 0.01)])
     np.testing.assert_allclose(s, expected, rtol=0, atol=1e-15)
     assert r.sets_skipped == 0
+
+
+def test_an_input_left_unconnected_is_said_at_debug_level(blocks, caplog):
+    net = clock_net(blocks)
+    net.add("g", f"{blocks}:Follow")
+    caplog.set_level("DEBUG", logger="orchestrator.running.master")
+    simulate(net, backend="inprocess")
+    assert [x.getMessage() for x in caplog.records
+            if x.name == "orchestrator.running.master"] == [
+        "input g.u is not connected: it keeps its start value"]
+
+
+def test_a_run_names_the_block_of_a_missing_fmu_and_builds_blocks_into_its_folder(
+        tmp_path, monkeypatch):
+    import fmus.build
+    from blocks import BlockError
+    net = Network(name="n")
+    net.add("x", "missing.fmu")
+    net.experiment.stop = 0.1
+    with pytest.raises(NetworkError) as e:
+        simulate(net, backend="inprocess")
+    assert str(e.value).startswith("block 'x': unknown FMU 'missing.fmu': no such file. ")
+    # through FMUs a block is built into the folder given (a stand-in for the build
+    # that says where it was asked to build)
+    asked = []
+
+    def build(name, fmu_dir, fmi=None):
+        asked.append((name, fmu_dir))
+        raise BlockError(f"not built here ({name})")
+    monkeypatch.setattr(fmus.build, "build_block", build)
+    net.blocks["x"].fmu = "WmrPlant"
+    with pytest.raises(NetworkError) as e:
+        simulate(net, backend="fmu", fmu_dir=tmp_path / "built")
+    assert str(e.value) == "block 'x': not built here (WmrPlant)"
+    assert asked == [("WmrPlant", tmp_path / "built")]
+
+
+def test_a_layer_of_its_own_plugs_in_through_an_annotation(blocks, tmp_path):
+    from orchestrator.networks import network as N
+    from orchestrator.networks.network import load_toml, save_toml
+    from orchestrator.running.job import run_into
+    from orchestrator.running.observers import Bound
+
+    class Ceiling(N.Annotation):
+        """``[ceiling] column = "c.y", at = 0.5``: a bound, and the column's last value."""
+        name = "ceiling"
+
+        def from_table(self, table, where):
+            return dict(table)
+
+        def to_table(self, value):
+            return dict(value)
+
+        def watch(self, net, value, columns):
+            return [Bound(value["column"], value["at"], "through the ceiling")], []
+
+        def kept_columns(self, value):
+            return [value["column"]]
+
+        def summary(self, value, result, t_settle, rows):
+            return {"ceiling_last": float(result.column(value["column"])[-1])}
+
+    N.register_annotation(Ceiling())
+    try:
+        net = clock_net(blocks)
+        net.annotations["ceiling"] = {"column": "c.y", "at": 0.5}
+        save_toml(net, tmp_path / "n.toml")
+        back = load_toml(tmp_path / "n.toml")
+        assert back.annotations == {"ceiling": {"column": "c.y", "at": 0.5}}
+        assert 'ceiling' in (tmp_path / "n.toml").read_text()
+        with pytest.raises(SimulationError, match=r"^c\.y = 0\.6 is past its bound 0\.5 .*"
+                                                  r": through the ceiling; the run was"):
+            simulate(back, backend="inprocess")
+        opts = RunOptions(backend="inprocess", on_limit="flag")
+        _, s, error = run_into(back, tmp_path / "o", options=opts,
+                               output=OutputOptions(variables=["f.y"]))
+        assert error is None and s["ceiling_last"] == 1.0       # kept though not written
+        assert opts.observers == [] and opts.keep_rows is True   # the caller's: unchanged
+    finally:
+        N._ANNOTATIONS.pop("ceiling")
+
+
+def test_an_annotation_no_layer_reads_is_refused_in_one_line(blocks, tmp_path):
+    from orchestrator.networks.network import save_toml
+    net = clock_net(blocks)
+    net.annotations["colour"] = {"c": "red"}
+    message = ("network annotation 'colour': no layer reads it; the annotations are "
+               "formation (a layer of its own calls register_annotation)")
+    with pytest.raises(NetworkError) as e:
+        save_toml(net, tmp_path / "n.toml")
+    assert str(e.value) == message
+    with pytest.raises(NetworkError) as e:
+        simulate(net, backend="inprocess")
+    assert str(e.value) == message
