@@ -2,9 +2,12 @@
 runs it (no traceback, no temporary folder left behind)."""
 import atexit
 import glob
+import importlib.util
 import os
 import shutil
+import sys
 import tempfile
+from pathlib import Path
 
 import pytest
 
@@ -225,115 +228,14 @@ def closed_loop(cls, T, h=0.005, rho=0.0, each=None, **params):
 
 
 # -- plain blocks for the master's tests, run in process (test_master*, test_observers,
-# test_stepping, test_run_options): a clock that can fail in every way a block can, and
-# followers of it
-BLOCKS = '''
-import math
-import signal
-import time
-
-from blocks import Block, Input, Output, Param
-
-
-class Clock(Block):
-    """Outputs the time point it was stepped to and the step it was given."""
-    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: a fault"),
-                  Param("mode", 0.0, "1", "0 raise in step, 1 nan, 2 sleep, 3 SIGINT, "
-                                           "4 raise in evaluate, 5 counter, "
-                                           "6 KeyboardInterrupt in step, 7 SIGINT while "
-                                           "its outputs are read"),)
-    OUTPUTS = (Output("t", "s", "the time point"), Output("h", "s", "the last step"),
-               Output("y", "1", "t, or a fault"), Output("guard_hits", "1", "a counter"))
-
-    def _reset(self, start_time):
-        self.now, self.last_h, self.hits, self.signalled = start_time, 0.0, 0.0, False
-
-    def _bad(self):
-        return self.now >= self.bad_at - 1e-12
-
-    def _evaluate(self):
-        y = self.now
-        if self._bad() and self.mode == 1:
-            y = math.nan
-        if self._bad() and self.mode == 4:
-            raise ValueError("no output here")
-        if self._bad() and self.mode == 7 and not self.signalled:
-            self.signalled = True
-            signal.raise_signal(signal.SIGINT)
-        return (self.now, self.last_h, y, self.hits)
-
-    def _advance(self, t, h):
-        if self._bad():
-            if self.mode == 0:
-                raise RuntimeError("boom")
-            if self.mode == 2:
-                time.sleep(0.25)
-            if self.mode == 3:
-                signal.raise_signal(signal.SIGINT)
-                time.sleep(3.0)          # not reached: the signal ends the step at once
-            if self.mode == 5:
-                self.hits += 1.0
-            if self.mode == 6:
-                raise KeyboardInterrupt
-        self.now, self.last_h = t + h, h
-
-
-class Echo(Block):
-    """y = g u + 1, g = 0.5 before bad_at and 2 from then on: two of them wired into a
-    loop have a fixed point until bad_at and none after."""
-    PARAMETERS = (Param("bad_at", 1e9, "s", "from this time on: g = gain"),
-                  Param("gain", 2.0, "1", "g from bad_at on"))
-    INPUTS = (Input("u", 0.0, "1", "input"),)
-    OUTPUTS = (Output("y", "1", "g u + 1", ("u",)),)
-
-    def _reset(self, start_time):
-        self.now = start_time
-
-    def _evaluate(self):
-        g = self.gain if self.now >= self.bad_at - 1e-12 else 0.5
-        return (g * self.u + 1.0,)
-
-    def _advance(self, t, h):
-        self.now = t + h
-
-
-class Sink(Block):
-    """s = the integral of u, by one forward step a communication step: u is reflected
-    by no output at once."""
-    INPUTS = (Input("u", 0.0, "1", "input"),)
-    OUTPUTS = (Output("s", "1", "the integral of u"),)
-
-    def _reset(self, start_time):
-        self.s = 0.0
-
-    def _evaluate(self):
-        return (self.s,)
-
-    def _advance(self, t, h):
-        self.s += self.u * h
-
-
-class Follow(Block):
-    """e_L = u (a follower's error, for the bounds), y = 2 u."""
-    INPUTS = (Input("u", 0.0, "1", "input"),)
-    OUTPUTS = (Output("e_L", "m", "the input", ("u",)), Output("y", "1", "twice it", ("u",)))
-
-    def _reset(self, start_time):
-        pass
-
-    def _evaluate(self):
-        return (self.u, 2.0 * self.u)
-
-    def _advance(self, t, h):
-        pass
-'''
+# test_stepping, test_run_options): tests/fixtures/plain_blocks.py
 
 
 @pytest.fixture
 def blocks(tmp_path):
-    """The file of the plain blocks above, in the test's own folder."""
+    """tests/fixtures/plain_blocks.py, copied into the test's own folder."""
     path = tmp_path / "pinned_blocks.py"
-    path.write_text(BLOCKS)
+    path.write_text((Path(__file__).parent / "fixtures" / "plain_blocks.py").read_text())
     return path
 
 
@@ -387,3 +289,52 @@ def failing(unit, call, status, when):
                 return status if t >= when - 1e-12 else done
             return step_
         unit.stepper = steps
+
+
+# -- the declared interfaces of the built-in blocks (test_declarations_*) ---------------
+#: the values every parameter check is asked about, in this order
+PROBES = (-1.0, 0.0, 0.5, 1.0, 1.5, 2.0)
+
+#: ``.`` = accepted; a letter = refused with this message
+CHECKS = {
+    'a': 'must be finite and >= 0',
+    'b': 'must be finite and > 0',
+    'c': 'must be 0 (torque inputs) or 1 (DC motors, voltage inputs)',
+    'd': 'must be a whole number >= 1',
+    'e': 'must be in [0, 1)',
+    'f': 'must be a whole number >= 0',
+    'g': 'must be a whole number from 1 to 1e+06',
+}
+
+
+def verdicts(check):
+    return "".join("." if check(x) is None else
+                   next(k for k, m in CHECKS.items() if m == check(x)) for x in PROBES)
+
+
+def assert_declared(cls, declared, fresh=False):
+    """``cls`` declares ``declared`` = (description, parameters (name, default, unit,
+    description, verdicts on PROBES), inputs (name, start, unit, description), outputs
+    (name, unit, description, depends), units of its own); a ``fresh`` class (below)
+    only its parameters, inputs and outputs."""
+    description, params, inputs, outputs, units = declared
+    if not fresh:
+        assert cls.DESCRIPTION == description
+    assert [(p.name, p.default, p.unit, p.description, verdicts(p.check))
+            for p in cls.PARAMETERS] == params
+    assert [(i.name, i.start, i.unit, i.description) for i in cls.INPUTS] == inputs
+    assert [(o.name, o.unit, o.description, tuple(o.depends)) for o in cls.OUTPUTS] == outputs
+    if not fresh:
+        assert dict(cls.UNIT_DEFINITIONS) == units
+
+
+def fresh_class(cls):
+    """``cls`` from a fresh run of its module's code, under the module's own name but
+    kept out of ``sys.modules``: the declarations are made again by the helpers that
+    build them (``_slots()``, ``_outputs()`` ...), not taken from the import at startup
+    (mutation testing imports every module once, before it activates a mutant)."""
+    module = sys.modules[cls.__module__]
+    spec = importlib.util.spec_from_file_location(module.__name__, module.__file__)
+    copy = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(copy)
+    return getattr(copy, cls.__name__)

@@ -134,3 +134,13 @@ def test_controller_ref_takes_keys_names_and_references():
     assert registry.controller_ref("ctrl.fmu") == "ctrl.fmu"
     with pytest.raises(BlockError, match="unknown controller 'pid': use one of sbsmc"):
         registry.controller_ref("pid")
+
+
+def test_the_declaration_tables_list_every_builtin_block_in_the_registry_order():
+    # the plant's table and the controllers' (tests/test_declarations_*.py) together
+    from test_declarations_controllers import DECLARED as CONTROLLERS
+    from test_declarations_plant import DECLARED as PLANT
+    names = registry.builtin_names()
+    assert list(PLANT) == [n for n in names if n in PLANT]
+    assert list(CONTROLLERS) == [n for n in names if n in CONTROLLERS]
+    assert sorted([*PLANT, *CONTROLLERS]) == sorted(names)

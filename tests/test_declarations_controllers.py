@@ -1,60 +1,26 @@
-"""Pins the declared interface of every built-in block: what its FMU's
-modelDescription.xml shows a user (names, defaults, units, descriptions, feed-through
-dependencies) and which values each parameter check accepts.
+"""Pins the declared interface of the other built-in blocks (``controllers/``: the
+reference, the disturbance, the control laws, the tracker, the links and the
+avoidance): what its FMU's modelDescription.xml shows a user (names, defaults,
+units, descriptions, feed-through dependencies) and which values each parameter
+check accepts (the letters of ``conftest.CHECKS``).
 
 A slip in a declaration (a unit, a default, an output's ``depends``, a description
 that says the wrong thing, a check that lets ``p_drop = 1`` through) changes no
 trajectory the other tests look at, so this table is compared field by field. A change
 to a block's interface is made here on purpose, in the same commit.
 """
-import importlib.util
 import math
-import sys
 
 import pytest
 
 from blocks import registry
 
-#: the values every parameter check is asked about, in this order
-PROBES = (-1.0, 0.0, 0.5, 1.0, 1.5, 2.0)
-
-#: ``.`` = accepted; a letter = refused with this message
-CHECKS = {
-    'a': 'must be finite and >= 0',
-    'b': 'must be finite and > 0',
-    'c': 'must be 0 (torque inputs) or 1 (DC motors, voltage inputs)',
-    'd': 'must be a whole number >= 1',
-    'e': 'must be in [0, 1)',
-    'f': 'must be a whole number >= 0',
-    'g': 'must be a whole number from 1 to 1e+06',
-}
-
+from conftest import assert_declared, fresh_class
 
 #: block -> (description, parameters (name, default, unit, description, verdicts on
 #: PROBES), inputs (name, start, unit, description), outputs (name, unit, description,
 #: depends), units of its own)
 DECLARED = {
-    'WmrPlant': (
-        'Non-holonomic wheeled mobile robot, kinematics at the look-ahead point (eq. 1-3), exact zero-order-hold step',
-        [
-            ('d', 0.25, 'm', 'distance from the rear-axle midpoint to the look-ahead point', 'a.....'),
-            ('x0', 0.0, 'm', 'initial x of the look-ahead point', '......'),
-            ('y0', 0.0, 'm', 'initial y of the look-ahead point', '......'),
-            ('theta0', 0.0, 'rad', 'initial heading', '......'),
-            ('v_max', 0.0, 'm/s', 'linear velocity limit, 0 = none', 'a.....'),
-            ('omega_max', 0.0, 'rad/s', 'angular velocity limit, 0 = none', 'a.....'),
-        ], [
-            ('v', 0.0, 'm/s', 'commanded linear velocity'),
-            ('omega', 0.0, 'rad/s', 'commanded angular velocity'),
-            ('rho', 0.0, 'm/s', 'matched disturbance added to the linear velocity (eq. 3)'),
-            ('delta_x', 0.0, 'm/s', 'general disturbance on xdot (eq. 1)'),
-            ('delta_y', 0.0, 'm/s', 'general disturbance on ydot (eq. 1)'),
-            ('delta_theta', 0.0, 'rad/s', 'general disturbance on thetadot (eq. 1)'),
-        ], [
-            ('x', 'm', 'x of the look-ahead point', ()),
-            ('y', 'm', 'y of the look-ahead point', ()),
-            ('theta', 'rad', 'heading (not wrapped)', ()),
-        ], {}),
     'EightTrajectory': (
         'Eight-shaped reference trajectory with analytic heading, speed and turn rate',
         [
@@ -283,52 +249,6 @@ DECLARED = {
             ('sigma_star2', 'm', 'diagonalized sliding variable (B_s^T sigma)_2 (eq. 23)', ('x_l', 'y_l', 'theta_l', 'x', 'y', 'theta')),
             ('guard_hits', '1', 'samples so far (this one included) at which |b| < b_min was lifted', ('x_l', 'y_l', 'theta_l', 'x', 'y', 'theta')),
         ], {}),
-    'WmrDynamicPlant': (
-        'Differential-drive robot with body dynamics (Fierro-Lewis) and optional DC motors, torque or voltage inputs with saturation, exact ZOH step',
-        [
-            ('d', 0.25, 'm', 'distance from the rear-axle midpoint to the look-ahead point', 'a.....'),
-            ('x0', 0.0, 'm', 'initial x of the look-ahead point', '......'),
-            ('y0', 0.0, 'm', 'initial y of the look-ahead point', '......'),
-            ('theta0', 0.0, 'rad', 'initial heading', '......'),
-            ('v0', 0.0, 'm/s', 'initial linear velocity', '......'),
-            ('omega0', 0.0, 'rad/s', 'initial angular velocity', '......'),
-            ('m', 1.0, 'kg', 'mass', 'bb....'),
-            ('I', 0.00423, 'kg.m2', 'yaw moment of inertia about the axle midpoint', 'bb....'),
-            ('r', 0.033, 'm', 'wheel radius', 'bb....'),
-            ('b', 0.08, 'm', 'half the axle length (wheel separation / 2)', 'bb....'),
-            ('motor', 0.0, '1', '0: wheel torques tau_R, tau_L in; 1: DC motors, voltages u_R, u_L in', 'c.c.cc'),
-            ('R', 8.5714, 'Ohm', 'armature resistance', 'bb....'),
-            ('L', 0.001, 'H', 'armature inductance (0: neglected)', 'a.....'),
-            ('k', 0.0041448, 'V.s/rad', 'motor constant (back-EMF = torque constant)', 'bb....'),
-            ('N', 258.5, '1', 'gear ratio (motor turns per wheel turn)', 'bb....'),
-            ('c_f', 0.10089, 'N.m.s/rad', "viscous friction of each wheel's gears and bearings", 'a.....'),
-            ('tau_max', 0.0, 'N.m', 'wheel torque limit with motor = 0 (0 = none)', 'a.....'),
-            ('u_max', 0.0, 'V', 'armature voltage limit with motor = 1 (0 = none)', 'a.....'),
-        ], [
-            ('tau_R', 0.0, 'N.m', 'right wheel torque (used when motor = 0)'),
-            ('tau_L', 0.0, 'N.m', 'left wheel torque (used when motor = 0)'),
-            ('u_R', 0.0, 'V', 'right armature voltage (used when motor = 1)'),
-            ('u_L', 0.0, 'V', 'left armature voltage (used when motor = 1)'),
-            ('rho', 0.0, 'm/s', 'matched disturbance added to the linear velocity (eq. 3)'),
-            ('delta_x', 0.0, 'm/s', 'general disturbance on xdot (eq. 1)'),
-            ('delta_y', 0.0, 'm/s', 'general disturbance on ydot (eq. 1)'),
-            ('delta_theta', 0.0, 'rad/s', 'general disturbance on thetadot (eq. 1)'),
-        ], [
-            ('x', 'm', 'x of the look-ahead point', ()),
-            ('y', 'm', 'y of the look-ahead point', ()),
-            ('theta', 'rad', 'heading (not wrapped)', ()),
-            ('v', 'm/s', 'linear velocity of the axle midpoint', ()),
-            ('omega', 'rad/s', 'angular velocity', ()),
-            ('torque_R', 'N.m', 'right drive torque before friction: N k i_R with motors, else the torque applied over the last step', ()),
-            ('torque_L', 'N.m', 'left drive torque before friction: N k i_L with motors, else the torque applied over the last step', ()),
-            ('current_R', 'A', 'right armature current (0 without motors)', ()),
-            ('current_L', 'A', 'left armature current (0 without motors)', ()),
-            ('voltage_R', 'V', 'right armature voltage applied over the last step (0 without motors)', ()),
-            ('voltage_L', 'V', 'left armature voltage applied over the last step (0 without motors)', ()),
-            ('energy', 'J', 'kinetic plus magnetic energy', ()),
-            ('work', 'J', 'input work since the start (mechanical or electrical)', ()),
-            ('loss', 'J', 'energy dissipated since the start (armature R i^2 and friction)', ()),
-        ], {}),
     'VelocityTracker': (
         'Velocity tracker (backstepping into the dynamics): a kinematic command (v, omega) into wheel torques and motor voltages',
         [
@@ -443,48 +363,16 @@ DECLARED = {
 }
 
 
-def verdicts(check):
-    return "".join("." if check(x) is None else
-                   next(k for k, m in CHECKS.items() if m == check(x)) for x in PROBES)
-
-
-def test_the_table_lists_every_builtin_block_in_the_registry_order():
-    assert list(DECLARED) == registry.builtin_names()
-
-
 @pytest.mark.parametrize("name", list(DECLARED))
 def test_the_declared_interface_of_every_builtin_block(name):
-    cls = registry.get(name)
-    description, params, inputs, outputs, units = DECLARED[name]
-    assert cls.DESCRIPTION == description
-    assert [(p.name, p.default, p.unit, p.description, verdicts(p.check))
-            for p in cls.PARAMETERS] == params
-    assert [(i.name, i.start, i.unit, i.description) for i in cls.INPUTS] == inputs
-    assert [(o.name, o.unit, o.description, tuple(o.depends)) for o in cls.OUTPUTS] == outputs
-    assert dict(cls.UNIT_DEFINITIONS) == units
-
-
-def fresh_class(cls):
-    """``cls`` from a fresh run of its module's code, under the module's own name but
-    kept out of ``sys.modules``: the declarations are made again by the helpers that
-    build them (``_slots()``, ``_outputs()`` ...), not taken from the import at startup
-    (mutation testing imports every module once, before it activates a mutant)."""
-    module = sys.modules[cls.__module__]
-    spec = importlib.util.spec_from_file_location(module.__name__, module.__file__)
-    copy = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(copy)
-    return getattr(copy, cls.__name__)
+    assert_declared(registry.get(name), DECLARED[name])
 
 
 @pytest.mark.parametrize("name", list(DECLARED))
 def test_a_fresh_import_declares_the_same_interface(name):
     cls = fresh_class(registry.get(name))
     assert cls is not registry.get(name)
-    description, params, inputs, outputs, units = DECLARED[name]
-    assert [(p.name, p.default, p.unit, p.description, verdicts(p.check))
-            for p in cls.PARAMETERS] == params
-    assert [(i.name, i.start, i.unit, i.description) for i in cls.INPUTS] == inputs
-    assert [(o.name, o.unit, o.description, tuple(o.depends)) for o in cls.OUTPUTS] == outputs
+    assert_declared(cls, DECLARED[name], fresh=True)
 
 
 @pytest.mark.parametrize("name", list(DECLARED))
