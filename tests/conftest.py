@@ -7,11 +7,13 @@ import os
 import shutil
 import sys
 import tempfile
+import textwrap
 from pathlib import Path
 
 import pytest
 
 from orchestrator.networks.network import Network
+from thirdparty import compiler
 
 # A temporary folder of this test session alone (inherited by the runs it starts), so
 # that the leak checks below see only our own folders, not those of other
@@ -338,3 +340,48 @@ def fresh_class(cls):
     copy = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(copy)
     return getattr(copy, cls.__name__)
+
+
+# -- native hosts (test_native_*): a C program with no Python, and its compiler --------
+BARE = {"PATH": "/usr/bin:/bin"}     # all the environment a native host gets here
+TIMEOUT = 120                        # [s] for any process a test starts
+
+
+def c_compiler():
+    """The C compiler (thirdparty.compiler), or the test is skipped."""
+    cc = compiler()
+    if cc is None:
+        pytest.skip("needs a C compiler")
+    return cc
+
+
+def outputs(c):
+    return dict(zip([o.name for o in type(c).OUTPUTS], c.outputs()))
+
+
+# -- user blocks (test_blocks, test_block_checks, test_registry) -------------------------
+#: a well-formed user block: a gain on ``u`` and a state driven by ``w``
+GOOD = '''
+from blocks import Block, Input, Output, Param
+
+class Blk(Block):
+    PARAMETERS = (Param("k", 2.0, "1", "gain"),)
+    INPUTS = (Input("u", 0.0, "m", "input"), Input("w", 0.0, "m/s", "other input"))
+    OUTPUTS = (Output("y", "m", "k u", ("u",)), Output("z", "m/s", "state"))
+
+    def _reset(self, start_time):
+        self.s = 0.0
+
+    def _evaluate(self):
+        return (self.k * self.u, self.s)
+
+    def _advance(self, t, h):
+        self.s += h * self.w
+'''
+
+
+def write_block(folder, text, name="blk.py"):
+    """``text`` (dedented) as the file ``folder / name``, in UTF-8."""
+    f = folder / name
+    f.write_text(textwrap.dedent(text), encoding="utf-8")
+    return f

@@ -12,35 +12,11 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from blocks.templates import render
-from conftest import run_cli
+from conftest import GOOD, run_cli, write_block
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "p_follower.py"
 EXAMPLE_REF = f"{EXAMPLE}:PFollower"
-
-GOOD = '''
-from blocks import Block, Input, Output, Param
-
-class Blk(Block):
-    PARAMETERS = (Param("k", 2.0, "1", "gain"),)
-    INPUTS = (Input("u", 0.0, "m", "input"), Input("w", 0.0, "m/s", "other input"))
-    OUTPUTS = (Output("y", "m", "k u", ("u",)), Output("z", "m/s", "state"))
-
-    def _reset(self, start_time):
-        self.s = 0.0
-
-    def _evaluate(self):
-        return (self.k * self.u, self.s)
-
-    def _advance(self, t, h):
-        self.s += h * self.w
-'''
-
-
-def write(tmp_path, text, name="blk.py"):
-    f = tmp_path / name
-    f.write_text(textwrap.dedent(text))
-    return f
 
 
 @pytest.mark.parametrize("change, says", [
@@ -64,14 +40,14 @@ def test_a_class_that_breaks_the_protocol_is_refused_in_one_line(capsys, tmp_pat
     old, new = change
     text = textwrap.dedent(GOOD)
     assert old in text
-    f = write(tmp_path, text.replace(old, new))
+    f = write_block(tmp_path, text.replace(old, new))
     code, out, err = run_cli(capsys, "build", f"{f}:Blk", "--out", tmp_path / "fmus")
     assert code == 2 and says in err and len(err.strip().splitlines()) == 1, err
     assert not list((tmp_path / "fmus").glob("*.fmu")) if (tmp_path / "fmus").exists() else True
 
 
 def test_a_user_block_builds_into_a_valid_fmu_with_its_declarations(capsys, tmp_path):
-    f = write(tmp_path, GOOD)
+    f = write_block(tmp_path, GOOD)
     code, out, _ = run_cli(capsys, "build", f"{f}:Blk", "--out", tmp_path / "out")
     fmu = Path(out.strip())
     assert code == 0 and fmu == tmp_path / "out" / "Blk.fmu"
@@ -123,7 +99,7 @@ def test_two_user_blocks_of_the_same_file_and_class_name_stay_apart(tmp_path):
     for k in ("2.0", "3.0"):
         d = tmp_path / f"v{k[0]}"
         d.mkdir()
-        f = write(d, CONST.replace("K", k))
+        f = write_block(d, CONST.replace("K", k))
         for backend in ("fmu", "inprocess"):
             net = Network(name="one", experiment=Experiment(stop=0.01, step=0.005))
             net.add("c", f"{f}:Const")

@@ -11,8 +11,9 @@ from controllers import (DesaiFl, EightTrajectory, FOLLOWER_GAINS,
                          SbsmcSat, SuperTwisting)
 from controllers.smc import super_twisting_gains
 from orchestrator.formation.metrics import chattering, rms
-from conftest import closed_loop
+from conftest import closed_loop, outputs
 from plant import WmrPlant
+from controllers import Sbsmc
 
 FOLLOWER = {k: v for k, v in FOLLOWER_GAINS.items() if not k.startswith("g")}
 
@@ -157,3 +158,115 @@ def test_super_twisting_rejects_the_disturbed_preset_without_sbsmc_chattering():
     (e_s, tv_s), (e_t, tv_t) = out["sbsmc"], out["supertwisting"]
     assert e_t < 0.5 * e_s
     assert tv_t["v"] < 0.1 * tv_s["v"] and tv_t["omega"] < tv_s["omega"]
+
+
+def switching_term(cls, inputs, **params):
+    """``S(sigma*)`` of a controller, as what it takes off SBSMC's law with G = 0."""
+    c = cls(L_d=1.0, Psi_d=math.pi, **params)
+    base = Sbsmc(L_d=1.0, Psi_d=math.pi, g1=0.0, g2=0.0,
+                 **{k: v for k, v in params.items()
+                    if k in {p.name for p in Sbsmc.PARAMETERS} - {"g1", "g2"}})
+    for b in (c, base):
+        b.initialize(0.0)
+        b.set_inputs(inputs)
+    o, ob = outputs(c), outputs(base)
+    return ob["v"] - o["v"], ob["omega"] - o["omega"], o, c
+
+
+POSE = [1.25, 0.0, 0.0, 0.3, 0.05, 0.01, 0.03, 0.2]      # off in e1, e2 and e3
+
+
+def test_boundary_layer_is_g_sat_sigma_star_over_phi_per_channel():
+    from controllers.smc import SbsmcSat, sat
+    w1, w2, o, _ = switching_term(SbsmcSat, POSE, g1=0.02, g2=0.03, phi1=0.4, phi2=0.3)
+    s1, s2 = o["sigma_star1"], o["sigma_star2"]
+    assert abs(s1 / 0.4) < 1 and abs(s2 / 0.3) < 1 and s1 and s2
+    assert w1 == pytest.approx(0.02 * sat(s1 / 0.4), rel=1e-9)
+    assert w2 == pytest.approx(0.03 * sat(s2 / 0.3), rel=1e-9)
+    w1, w2, o, _ = switching_term(SbsmcSat, POSE, g1=0.02, g2=0.03, phi1=0.0, phi2=0.0)
+    assert (w1, w2) == (pytest.approx(0.02 * np.sign(o["sigma_star1"]), rel=1e-9),
+                        pytest.approx(0.03 * np.sign(o["sigma_star2"]), rel=1e-9))
+
+
+def test_super_twisting_gains_by_hand():
+    from controllers.smc import super_twisting_gains
+    a, b = super_twisting_gains(0.02)
+    assert a == 1.5 * math.sqrt(0.02)
+    assert b == pytest.approx(1.1 * (0.06 + 2 * 0.02 ** 2 / (2.25 * 0.02)), rel=1e-14)
+    assert super_twisting_gains(0.0) == (0.0, 0.0)
+
+
+def test_super_twisting_term_is_the_metric_times_nu_with_its_integrator():
+    from controllers.smc import SuperTwisting, guarded_b, super_twisting_gains
+    C1, C2, h = 0.05, 0.08, 0.01
+    (a1, b1), (a2, b2) = super_twisting_gains(C1), super_twisting_gains(C2)
+
+    def expected(o, c, z1, z2):
+        s1, s2 = o["sigma_star1"], o["sigma_star2"]
+        nu1 = -a1 * math.sqrt(abs(s1)) * np.sign(s1) + z1
+        nu2 = -a2 * math.sqrt(abs(s2)) * np.sign(s2) + z2
+        b, _ = guarded_b(o["e1"], c.Lambda2, c.Lambda3, c.d, c.b_min)
+        m11 = 1 / c.Lambda1 ** 2 + o["e2"] ** 2 / b ** 2
+        m12 = o["e2"] / b ** 2
+        return -(m11 * nu1 + m12 * nu2), -(m12 * nu1 + nu2 / b ** 2)
+
+    w1, w2, o, c = switching_term(SuperTwisting, POSE, C1=C1, C2=C2)
+    assert o["sigma_star1"] and o["sigma_star2"]
+    assert (w1, w2) == pytest.approx(expected(o, c, 0.0, 0.0), rel=1e-9)
+    z1 = -h * b1 * np.sign(o["sigma_star1"])
+    z2 = -h * b2 * np.sign(o["sigma_star2"])
+    c.step(0.0, h)
+    c.set_inputs(POSE)
+    base = Sbsmc(L_d=1.0, Psi_d=math.pi, g1=0.0, g2=0.0)
+    base.initialize(0.0)
+    base.set_inputs(POSE)
+    o, ob = outputs(c), outputs(base)
+    assert (ob["v"] - o["v"], ob["omega"] - o["omega"]) == pytest.approx(
+        expected(o, c, z1, z2), rel=1e-9)
+
+
+# -- Desai's guard, the tracker's wheel bound ----------------------------------------------
+def desai_at(L, **params):
+    """DesaiFl with the follower straight behind the leader's axle at distance L."""
+    from controllers.desai import DesaiFl
+    c = DesaiFl(L_d=1.0, Psi_d=math.pi, d_l=0.0, **params)
+    c.initialize(0.0)
+    c.set_inputs([L, 0.0, 0.0, 0.3, 0.1, 0.0, 0.0, 0.0])
+    return c
+
+
+def test_desai_guard_lifts_L_below_L_min_only_and_counts_the_samples():
+    c = desai_at(0.05, L_min=0.05)                   # L = L_min to the last bit: kept
+    assert outputs(c)["L"] == 0.05 and outputs(c)["guard_hits"] == 0.0
+    c = desai_at(0.02, L_min=0.05)
+    o = outputs(c)
+    assert o["guard_hits"] == 1.0
+    # r2 = a_Psi Lg e_Psi + Lg omega_l - v_l sin(Psi) with Lg = L_min, Psi = pi, gamma = pi
+    r1 = 1.0 * o["e_L"] + 0.3 * math.cos(o["Psi"])
+    r2 = 1.0 * 0.05 * o["e_Psi"] + 0.05 * 0.1 - 0.3 * math.sin(o["Psi"])
+    g = o["Psi"]
+    assert o["v"] == pytest.approx(math.cos(g) * r1 - math.sin(g) * r2, rel=1e-12)
+    assert o["omega"] == pytest.approx((math.sin(g) * r1 + math.cos(g) * r2) / 0.25, rel=1e-12)
+    for k in range(1, 4):
+        assert outputs(c)["guard_hits"] == float(k)
+        c.step(0.0, 0.01)
+    c.set_inputs([2.0, 0.0, 0.0, 0.3, 0.1, 0.0, 0.0, 0.0])
+    assert outputs(c)["guard_hits"] == 3.0
+    c.step(0.0, 0.01)
+    assert outputs(c)["guard_hits"] == 3.0
+
+
+def test_super_twisting_on_the_surface_of_one_channel():
+    # sigma*_1 = 0 exactly (e1 = 0, off to the side) and sigma*_2 = 0 exactly (straight
+    # behind, e1 off): sign(0) = 0 drops the channel's square-root term and integrator
+    from controllers.smc import SuperTwisting
+    # (the second case in leader mode, L_d = 0: sin(pi) is not 0 in floating point)
+    for L_d, inputs, zero in ((1.0, [1.25, 0.03, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0], "sigma_star1"),
+                              (0.0, [1.35, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0], "sigma_star2")):
+        c = SuperTwisting(L_d=L_d, Psi_d=math.pi)
+        c.initialize(0.0)
+        c.set_inputs(inputs)
+        o = outputs(c)
+        assert o[zero] == 0.0
+        c.step(0.0, 0.01)
+        assert (c.z1 if zero == "sigma_star1" else c.z2) == 0.0

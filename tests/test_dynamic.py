@@ -216,3 +216,27 @@ def test_steps_that_differ_by_round_off_share_the_step_operators(monkeypatch):
         r.step((2000 + k) * h, h)
     for name in ("x", "y", "theta", "v", "omega", "current_R", "energy", "work", "loss"):
         assert q.output(name) == pytest.approx(r.output(name), rel=1e-9, abs=1e-15)
+
+
+@pytest.mark.parametrize("right,left,limit,want", [
+    (0.8, -0.3, 0.5, (0.5, -0.5)),      # half 0.55 clipped to 0.5, no room for the mean
+    (0.9, 0.5, 0.75, (0.75, 0.35)),     # half 0.2 kept, mean 0.7 clipped to 0.55
+    (-0.9, -0.5, 0.75, (-0.75, -0.35)),
+    (-0.2, -0.9, 0.5, (0.2, -0.5)),     # half 0.35, mean -0.55 clipped to -0.15
+    (3.0, 1.0, 2.0, (2.0, 0.0)),
+    (0.4, -0.2, 0.5, (0.4, -0.2)),      # within the limit: unchanged
+    (7.0, -9.0, 0.0, (7.0, -9.0)),      # no limit
+])
+def test_turning_first_clips_the_half_difference_then_the_mean(right, left, limit, want):
+    from controllers.tracker import turning_first
+    assert turning_first(right, left, limit) == pytest.approx(want, abs=1e-15)
+
+
+def test_a_wheel_pair_at_the_limit_is_returned_bit_for_bit():
+    from controllers.tracker import turning_first
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        limit = float(rng.uniform(0.1, 3.0))
+        other = float(rng.uniform(-limit, limit))
+        for pair in ((limit, other), (other, -limit)):
+            assert turning_first(*pair, limit) == pair

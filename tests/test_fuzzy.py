@@ -84,3 +84,52 @@ def test_adaptation_moves_only_active_sets(s):
 def test_overlapping_more_than_two_sets_is_refused():
     with pytest.raises(ValueError, match="right base"):
         FuzzySystem([(-math.inf, -1, 0.5), (-1, 0, 1), (0, 1, math.inf)])
+
+
+# -- the fuzzy sets -----------------------------------------------------------------------
+def test_shoulders_are_one_on_their_infinite_side():
+    from controllers.fuzzy import membership
+    assert membership(-10.0, -math.inf, -0.5, -0.33) == 1.0
+    assert membership(10.0, 0.33, 0.55, math.inf) == 1.0
+    assert membership(0.44, 0.33, 0.55, math.inf) == pytest.approx(0.5)
+    assert membership(-0.415, -math.inf, -0.5, -0.33) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("sets,message", [
+    ([(-math.inf, 0.0, 1.0), (-1.0, 0.0, math.inf)], "fuzzy set peaks must be strictly increasing"),
+    ([(-math.inf, 1.0, 2.0), (-1.0, 0.0, math.inf)], "fuzzy set peaks must be strictly increasing"),
+    ([(-math.inf, 0.0, 1.0), (1.0, 1.0, 2.0), (1.0, 2.0, math.inf)],
+     "set 1: need left base < peak < right base"),
+    ([(-math.inf, 0.0, 1.0), (0.0, 1.0, 1.0), (1.0, 2.0, math.inf)],
+     "set 1: need left base < peak < right base"),
+    ([(-math.inf, 0.0, 1.0), (-0.5, 1.0, 2.0), (1.0, 2.0, math.inf)],
+     "set 1: left base below the previous set's peak"),
+    ([(-math.inf, 0.0, 1.0), (0.0, 1.0, 2.5), (1.0, 2.0, math.inf)],
+     "set 1: right base beyond the next set's peak"),
+    ([(-1.0, 0.0, 1.0), (0.0, 1.0, math.inf)], "the outer sets must be shoulders (infinite bases)"),
+    ([(-math.inf, 0.0, 1.0), (0.0, 1.0, 2.0)], "the outer sets must be shoulders (infinite bases)"),
+])
+def test_bad_fuzzy_sets_are_refused_with_their_message(sets, message):
+    with pytest.raises(ValueError) as e:
+        FuzzySystem(sets)
+    assert str(e.value) == message
+
+
+def test_theta_starts_at_the_peaks_and_reset_restores_them():
+    f = FuzzySystem(TABLE1_V)
+    assert f.theta == [-0.5, -0.33, -0.16, 0.0, 0.16, 0.33, 0.55]
+    f.adapt(0.1, 1.0)
+    assert f.theta != f.peaks
+    f.reset()
+    assert f.theta == [-0.5, -0.33, -0.16, 0.0, 0.16, 0.33, 0.55]
+    f.adapt(0.1, 1.0)                    # reset gave a copy: the peaks stay
+    assert f.peaks == [-0.5, -0.33, -0.16, 0.0, 0.16, 0.33, 0.55]
+
+
+def test_a_gap_between_two_sets_leaves_only_the_left_one_active():
+    # the second set starts at 0.5, after the first one's peak: on [0, 0.5] only the
+    # first set is active
+    f = FuzzySystem([(-math.inf, 0.0, 1.0), (0.5, 1.0, math.inf)])
+    assert f.active(0.25) == (0, 1.0, 0.0)
+    assert f.evaluate(0.25)[0] == 0.0
+    assert f.active(0.75) == (0, pytest.approx(1 / 3), pytest.approx(2 / 3))

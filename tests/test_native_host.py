@@ -18,22 +18,15 @@ import pythonfmu
 
 from blocks import registry
 
+from conftest import BARE, TIMEOUT, c_compiler
+
 HOST = Path(__file__).parent / "native" / "host.c"
-BARE = {"PATH": "/usr/bin:/bin"}     # all the environment a native host gets here
 STEPS = 200
 # parameters of the blocks that do not move with their defaults and fixed inputs
 PARAMETERS = {"StepDisturbance": {"rho0": 0.1, "t_1": 0.25, "a_1": 0.2}}
-TIMEOUT = 120                        # [s] for any process a test starts
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="the native host and the loader are for Linux")
-
-
-def _cc():
-    cc = shutil.which("cc") or shutil.which("gcc")
-    if cc is None:
-        pytest.skip("needs a C compiler")
-    return cc
 
 
 def libpython():
@@ -57,7 +50,7 @@ def host(tmp_path_factory):
     """tests/native/host.c compiled, with fmpy's FMI headers."""
     import fmpy
     exe = tmp_path_factory.mktemp("host") / "host"
-    subprocess.run([_cc(), "-std=c99", "-O1", "-ffp-contract=off", "-Wall", "-o", str(exe), str(HOST),
+    subprocess.run([c_compiler(), "-std=c99", "-O1", "-ffp-contract=off", "-Wall", "-o", str(exe), str(HOST),
                     f"-I{Path(fmpy.__file__).parent / 'c-code'}", "-ldl"],
                    check=True, timeout=TIMEOUT)
     return exe
@@ -307,8 +300,6 @@ def _loader_cache():
     return dict(re.findall(r"(libpython3\.\d+\.so\.1\.0) \(.*\) => (\S+)", cache))
 
 
-
-
 def test_with_no_record_and_no_python3_the_loaders_search_is_last(host, fmu_paths, tmp_path):
     """The recorded Python unfindable and no python3 on PATH: the dynamic loader's own
     search for libpython3.X.so.1.0, the highest X first."""
@@ -358,55 +349,6 @@ def test_with_no_python_anywhere_instantiation_fails_naming_every_place_searched
         assert searched in line, line
 
 
-LIBCOSIM_HOST = Path(__file__).parent / "native" / "libcosim_host.c"
-# [s] of the wedge in libcosim: 400 steps of 5 ms
-LIBCOSIM_STOP = 2.0
-
-
-def _libcosim_columns(lines):
-    """``{column: [hex value per step]}`` of the libcosim host's lines (libcosim's own
-    log lines, which it writes to the same stream, start with '[')."""
-    head, *rows = [line.split() for line in lines if line and not line.startswith("[")]
-    return {col: [float.fromhex(r[k]).hex() for r in rows]
-            for k, col in enumerate(head) if k > 0}
-
-
-def test_libcosim_in_a_bare_native_process_runs_the_wedge_ssp_equal_to_libcosimpy(
-        tmp_path):
-    """A C++ co-simulation engine nobody here wrote, from the package registries:
-    libcosim (libcosimpy's wheel ships its C API as a shared library), driven by a
-    native C program with no Python and nothing set up for one, runs the exported
-    wedge SSP and its ten FMUs in its own process; every output at every step equals
-    libcosimpy's run of the same SSP in a Python process, bit for bit."""
-    libcosimpy = pytest.importorskip("libcosimpy")
-    import numpy as np
-    from orchestrator.formation.builder import preset
-    from orchestrator.networks.ssp import export_ssp
-    from orchestrator.running.peers import run_in_child
-    lib_dir = Path(libcosimpy.__file__).parent / "libcosimc"
-    exe = tmp_path / "libcosim_host"
-    subprocess.run([_cc(), "-std=c99", "-O1", "-Wall", "-o", str(exe), str(LIBCOSIM_HOST),
-                    f"-L{lib_dir}", "-lcosimc", f"-Wl,-rpath,{lib_dir}"],
-                   check=True, timeout=TIMEOUT)
-    net = preset("kinematic")
-    ssp = export_ssp(net, tmp_path / "wedge.ssp")
-    steps = int(round(LIBCOSIM_STOP / net.experiment.step))
-    native = subprocess.run([str(exe), str(ssp), str(steps)], capture_output=True,
-                            text=True, timeout=TIMEOUT, env=BARE)
-    assert native.returncode == 0, native.stdout[-2000:] + native.stderr[-2000:]
-    assert "formation-cosim loader: Python" in native.stdout
-    ours = _libcosim_columns(native.stdout.splitlines())
-    # libcosimpy in a Python child process, as the project runs it
-    run_in_child("libcosim", ssp, LIBCOSIM_STOP, net.experiment.step, tmp_path / "lc.npz",
-                 timeout=TIMEOUT)
-    data = np.load(tmp_path / "lc.npz")
-    theirs = {col: [float(x).hex() for x in data["rows"][:, k]]
-              for k, col in enumerate(data["columns"]) if col != "time"}
-    assert set(ours) == set(theirs) and len(ours) > 40, (sorted(ours), sorted(theirs))
-    for col in sorted(ours):
-        assert len(ours[col]) == steps and ours[col] == theirs[col], col
-
-
 def test_a_python_host_gets_no_second_python(fmu_paths, tmp_path):
     """fmpy in this process: the loader sees Python loaded and loads no other."""
     def pythons():
@@ -416,46 +358,3 @@ def test_a_python_host_gets_no_second_python(fmu_paths, tmp_path):
     fmu = Unpacked(fmu_paths["WmrPlant"], tmp_path / "fmu")
     assert len(fmu.fmpy(steps=5)) == 6
     assert pythons() == before
-
-
-@pytest.fixture
-def fresh_loader_plan():
-    """fmus.build decides on the loader once per process: decide again, and again after."""
-    from fmus import build
-    build._loader_plan.cache_clear()
-    build._say_no_loader.cache_clear()
-    yield build
-    build._loader_plan.cache_clear()
-    build._say_no_loader.cache_clear()
-
-
-def test_without_a_compiler_the_fmu_is_built_as_pythonfmu_makes_it(
-        tmp_path, monkeypatch, caplog, fresh_loader_plan):
-    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
-    with caplog.at_level("WARNING", logger="fmus.build"):
-        fmu = fresh_loader_plan.build_block("WmrPlant", tmp_path / "out", force=True)
-        fresh_loader_plan.build_block("EightTrajectory", tmp_path / "out", force=True)
-    lines = [r.getMessage() for r in caplog.records if r.name == "fmus.build"]
-    assert lines == ["FMI 2.0 FMUs are built without their Python loader (no C compiler "
-                     "($CC, cc or gcc)): a native host must preload libpython, see "
-                     "docs/interop.md"]
-    bridge = Path(pythonfmu.__file__).parent / "resources" / "binaries" \
-        / "linux64" / "libpythonfmu-export.so"
-    with zipfile.ZipFile(fmu) as z:
-        names = set(z.namelist())
-        assert z.read("binaries/linux64/WmrPlant.so") == bridge.read_bytes()
-    assert "binaries/linux64/libpythonfmu-export.so" not in names
-    assert "resources/formation_cosim_python.txt" not in names
-
-
-def test_a_compiler_that_fails_is_refused_in_one_line(tmp_path, monkeypatch,
-                                                      fresh_loader_plan):
-    from blocks import BlockError
-    false = shutil.which("false")
-    monkeypatch.setenv("CC", false)
-    with pytest.raises(BlockError) as exc:
-        fresh_loader_plan.build_block("WmrPlant", tmp_path / "out", force=True)
-    assert str(exc.value) == (f"{false} cannot compile the FMUs' Python loader "
-                              "(fmus/loader): exit status 1; fix the compiler, or build "
-                              "without the loader with CC=none")
-    assert not (tmp_path / "out" / "WmrPlant.fmu").exists()

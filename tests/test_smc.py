@@ -7,7 +7,8 @@ import pytest
 from blocks import ParameterError
 from controllers import Afsbsmc, Sbsmc
 from controllers.smc import sliding_terms
-from conftest import closed_loop as loop_by_hand
+from conftest import closed_loop as loop_by_hand, outputs
+from controllers.fuzzy import TABLE1_OMEGA, TABLE1_V, FuzzySystem, evaluate_direct
 
 H = 0.005
 
@@ -121,3 +122,85 @@ def test_bad_gains_are_refused_at_initialization(cls, name, value):
     c = cls(name="k_ctrl", **{name: value})
     with pytest.raises(ParameterError, match=rf"k_ctrl: parameter {name} = {value!r}"):
         c.initialize(0.0)
+
+
+def on_axis(cls, e1, **params):
+    """A controller straight behind a leader driving at 0.3 m/s, the follower e1 off."""
+    c = cls(L_d=1.0, Psi_d=math.pi, **params)
+    c.initialize(0.0)
+    x_l = 1.0 + e1
+    c.set_inputs([x_l + 0.25, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0])
+    return c
+
+
+@pytest.mark.parametrize("e1", [1e-3, 0.01, 0.1])
+def test_sbsmc_switching_is_g_times_the_sign_for_small_sigma_star(e1):
+    # sigma*_1 = -L1^2 e1: -0.025, -0.25 (below 1 in size) and -2.5; +... for e1 < 0
+    for sign in (1.0, -1.0):
+        c = on_axis(Sbsmc, sign * e1, g1=0.02, g2=0.0, k1=0.0, k2=0.0)
+        o = outputs(c)
+        assert o["sigma_star1"] == pytest.approx(-25.0 * sign * e1)
+        assert o["v"] == pytest.approx(0.3 + sign * 0.02, rel=1e-12)
+
+
+def test_afsbsmc_switching_is_the_fuzzy_term_of_each_channel():
+    c = on_axis(Afsbsmc, 0.004, k1=0.0, k2=0.0)
+    o = outputs(c)
+    f = FuzzySystem(TABLE1_V).evaluate(o["sigma_star1"])[0]
+    assert f == evaluate_direct(o["sigma_star1"], TABLE1_V, FuzzySystem(TABLE1_V).theta)[0]
+    assert f != 0.0
+    assert o["v"] == pytest.approx(0.3 - f, rel=1e-12)
+    c = Afsbsmc(L_d=1.0, Psi_d=math.pi, k1=0.0, k2=0.0)
+    c.initialize(0.0)
+    c.set_inputs([1.25, 0.03, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0])    # 0.03 to the side
+    o = outputs(c)
+    b = c.Lambda2 * (o["e1"] + c.d) + c.Lambda3
+    f2 = FuzzySystem(TABLE1_OMEGA).evaluate(o["sigma_star2"])[0]
+    assert f2 != 0.0
+    A2 = c.Lambda2 * (0.3 * math.sin(o["e3"])) + 0.0
+    assert o["omega"] == pytest.approx(A2 / b - f2, rel=1e-9)
+
+
+def test_afsbsmc_adapts_by_gamma_h_sigma_star_psi():
+    gamma, h = 2.0, 0.01
+    c = on_axis(Afsbsmc, 0.004, gamma=gamma)
+    s1 = outputs(c)["sigma_star1"]
+    expect = FuzzySystem(TABLE1_V)
+    expect.adapt(s1, gamma * h)
+    c.step(0.0, h)
+    assert c.fuzzy_v.theta == expect.theta
+    assert c.fuzzy_v.theta != FuzzySystem(TABLE1_V).theta
+    frozen = on_axis(Afsbsmc, 0.004, gamma=0.0)
+    frozen.step(0.0, h)
+    assert frozen.fuzzy_v.theta == FuzzySystem(TABLE1_V).theta
+    c.initialize(0.0)                     # a new run starts from Table 1 again
+    assert c.fuzzy_v.theta == FuzzySystem(TABLE1_V).theta
+
+
+def test_guard_hits_count_every_guarded_sample():
+    # b = 0 at e1 = -d - L3/L2 = -0.375 with these gains: every sample is guarded
+    c = on_axis(Sbsmc, -0.375, Lambda2=4.0, Lambda3=0.5)
+    for k in range(1, 5):
+        assert outputs(c)["guard_hits"] == float(k)
+        c.step(0.0, 0.005)
+    c.set_inputs([5.0, 0.0, 0.0, 0.3, 0.0, 0.0, 0.0, 0.0])
+    assert outputs(c)["guard_hits"] == 4.0
+    c.step(0.0, 0.005)
+    assert outputs(c)["guard_hits"] == 4.0
+    c.initialize(0.0)
+    assert outputs(c)["guard_hits"] == 0.0
+
+
+# -- boundary layer, super-twisting, the guard --------------------------------------------
+@pytest.mark.parametrize("z,want", [(-3.0, -1.0), (-1.5, -1.0), (-1.0, -1.0), (-0.5, -0.5),
+                                    (0.0, 0.0), (0.5, 0.5), (1.0, 1.0), (1.5, 1.0), (3.0, 1.0)])
+def test_sat_is_the_unit_saturation(z, want):
+    from controllers.smc import sat
+    assert sat(z) == want
+
+
+def test_guard_lifts_only_below_b_min():
+    from controllers.smc import guarded_b
+    assert guarded_b(0.0, 1.0, 0.5, 0.0, 0.5) == (0.5, False)      # |b| = b_min: kept
+    assert guarded_b(0.0, 1.0, 0.5, 0.0, 0.5000001) == (0.5000001, True)
+    assert guarded_b(-1.0, 1.0, 0.5, 0.0, 0.6) == (-0.6, True)
