@@ -1,5 +1,7 @@
-"""Shared fixtures and helpers: the FMUs built once, and the CLI run the way a user
-runs it (no traceback, no temporary folder left behind)."""
+"""Shared fixtures and helpers: the FMUs built once, the CLI run the way a user runs it
+(no traceback, no temporary folder left behind), wrappers of the units, closed loops,
+and the support that several test files share (plain blocks for the master, the
+declared interfaces' check, native hosts, a user block, hand-made metric columns)."""
 import atexit
 import glob
 import importlib.util
@@ -10,8 +12,10 @@ import tempfile
 import textwrap
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from orchestrator.formation.roles import Formation
 from orchestrator.networks.network import Network
 from thirdparty import compiler
 
@@ -198,7 +202,6 @@ def closed_loop(cls, T, h=0.005, rho=0.0, each=None, **params):
     of ``each(follower, outputs)`` per step instead (for quantities that need the
     controller's state at that step)."""
     import math
-    import numpy as np
     from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS
     from plant import WmrPlant
     leader_gains = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
@@ -231,8 +234,6 @@ def closed_loop(cls, T, h=0.005, rho=0.0, each=None, **params):
 
 # -- plain blocks for the master's tests, run in process (test_master*, test_observers,
 # test_stepping, test_run_options): tests/fixtures/plain_blocks.py
-
-
 @pytest.fixture
 def blocks(tmp_path):
     """tests/fixtures/plain_blocks.py, copied into the test's own folder."""
@@ -254,43 +255,15 @@ def clock_net(blocks, stop=1.0, step=0.1, start=0.0, follower_first=False, **par
     return net
 
 
-# -- each call's status, through a wrapper of the units ----------------------------------
-def failing(unit, call, status, when):
-    """``unit``'s ``call`` (get, set, step) returns ``status`` from ``when`` s on."""
-    block = unit.block
-    if call == "get":
-        reader = unit.reader
-
-        def read(*x):
-            get, buf = reader(*x)
-
-            def get_():
-                done = get()
-                return status if block.now >= when - 1e-12 else done
-            return get_, buf
-        unit.reader = read
-    elif call == "set":
-        pusher = unit.pusher
-
-        def push(*x):
-            set_ = pusher(*x)
-
-            def set__():
-                done = set_()
-                return status if block.u >= when - 1e-12 else done
-            return set__
-        unit.pusher = push
-    else:
-        stepper = unit.stepper
-
-        def steps():
-            step = stepper()
-
-            def step_(t, h, flag):
-                done = step(t, h, flag)
-                return status if t >= when - 1e-12 else done
-            return step_
-        unit.stepper = steps
+def loop_net(blocks, bad_at=1e9, gain=2.0):
+    """Two echoes ``a`` and ``b``, each the other's input: an algebraic loop."""
+    net = Network(name="loop")
+    net.experiment.stop, net.experiment.step = 0.5, 0.1
+    net.add("a", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
+    net.add("b", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
+    net.connect("a.y", "b.u")
+    net.connect("b.y", "a.u")
+    return net
 
 
 # -- the declared interfaces of the built-in blocks (test_declarations_*) ---------------
@@ -356,6 +329,7 @@ def c_compiler():
 
 
 def outputs(c):
+    """A block's outputs by name."""
     return dict(zip([o.name for o in type(c).OUTPUTS], c.outputs()))
 
 
@@ -385,3 +359,19 @@ def write_block(folder, text, name="blk.py"):
     f = folder / name
     f.write_text(textwrap.dedent(text), encoding="utf-8")
     return f
+
+
+# -- hand-made columns for the metrics (test_metrics, test_metrics_spectrum) -----------
+def grid(n, dt):
+    """The times ``k dt`` of ``n`` rows."""
+    return np.arange(n) * dt
+
+
+def one_follower(n, v, dt=0.005):
+    """The columns of a leader i and one follower j, zero but for j's v and the time."""
+    from orchestrator.formation.metrics import metric_columns
+    formation = Formation("reference", "i", {"j": "i"})
+    cols = {c: np.zeros(n) for c in metric_columns(formation)}
+    cols["time"] = np.arange(n) * dt
+    cols["j_ctrl.v"] = v
+    return formation, cols

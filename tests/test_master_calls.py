@@ -1,6 +1,6 @@
 """Each call of the master to a unit (get, set, step, in initialization, a late input,
-close) with a failing or warning status, through a wrapper of the units: the run
-ends naming the call and its time; fmi2Warning is no failure."""
+inside a loop, close) with a failing or warning status, through a wrapper of the
+units: the run ends naming the call and its time; fmi2Warning is no failure."""
 from __future__ import annotations
 
 import numpy as np
@@ -9,7 +9,46 @@ import pytest
 from orchestrator.errors import SimulationError
 from orchestrator.running.master import simulate
 
-from conftest import clock_net, failing, warn_on_every_call, wrap_units
+from conftest import clock_net, loop_net, warn_on_every_call, wrap_units
+
+
+def failing(unit, call, status, when):
+    """``unit``'s ``call`` (get, set, step) returns ``status`` from ``when`` s on."""
+    block = unit.block
+    if call == "get":
+        reader = unit.reader
+
+        def read(*x):
+            get, buf = reader(*x)
+
+            def get_():
+                done = get()
+                return status if block.now >= when - 1e-12 else done
+            return get_, buf
+        unit.reader = read
+    elif call == "set":
+        pusher = unit.pusher
+
+        def push(*x):
+            set_ = pusher(*x)
+
+            def set__():
+                done = set_()
+                return status if block.u >= when - 1e-12 else done
+            return set__
+        unit.pusher = push
+    else:
+        stepper = unit.stepper
+
+        def steps():
+            step = stepper()
+
+            def step_(t, h, flag):
+                done = step(t, h, flag)
+                return status if t >= when - 1e-12 else done
+            return step_
+        unit.stepper = steps
+
 
 
 def test_a_warning_status_is_no_failure(blocks, monkeypatch):
@@ -126,3 +165,20 @@ def test_calls_per_step_count_the_reads_the_late_sets_and_the_steps(blocks):
     # Jacobi: get c, f, s (3), set f and s (2), 3 steps
     assert simulate(sink_net(blocks), backend="inprocess",
                     stepping="jacobi").calls_per_step == 8
+
+
+@pytest.mark.parametrize("status, label", [(2, "discard"), (3, "error")])
+def test_a_call_that_fails_inside_a_loop_names_it_and_its_time(blocks, monkeypatch, status,
+                                                               label):
+    wrap_units(monkeypatch, lambda u: failing(u, "get", status, 0.3) if u.name == "b"
+               else None)
+    with pytest.raises(SimulationError) as e:
+        simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
+    assert str(e.value) == f"instance 'b': outputs returned {label} at t = 0.3 s"
+    assert len(e.value.result.rows) == 3
+
+
+def test_a_warning_inside_a_loop_is_no_failure(blocks, monkeypatch):
+    wrap_units(monkeypatch, lambda u: failing(u, "get", 1, 0.0))
+    r = simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
+    np.testing.assert_allclose(r.column("a.y"), 2.0, rtol=0, atol=1e-11)

@@ -1,16 +1,15 @@
 """The stepping strategies: Jacobi's one step of delay, no state kept before the
-current point, and algebraic loops iterated at every time point (their failures,
-warnings and overflow)."""
+current point, and algebraic loops iterated at every time point (a block's failure
+there, and a loop that does not converge)."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from orchestrator.errors import SimulationError
-from orchestrator.networks.network import Network
 from orchestrator.running.master import simulate
 
-from conftest import clock_net, failing, wrap_units
+from conftest import clock_net, loop_net, wrap_units
 
 
 def test_jacobi_gives_the_follower_the_clock_of_the_step_before(blocks):
@@ -25,16 +24,6 @@ def test_jacobi_gives_the_follower_the_clock_of_the_step_before(blocks):
     # sets f, steps both
     d = simulate(clock_net(blocks), backend="inprocess")
     assert (d.calls_per_step, r.calls_per_step) == (5, 5)
-
-
-def loop_net(blocks, bad_at=1e9, gain=2.0):
-    net = Network(name="loop")
-    net.experiment.stop, net.experiment.step = 0.5, 0.1
-    net.add("a", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
-    net.add("b", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
-    net.connect("a.y", "b.u")
-    net.connect("b.y", "a.u")
-    return net
 
 
 def test_a_loop_is_iterated_at_every_time_point_and_its_failure_has_its_time(blocks):
@@ -82,20 +71,3 @@ def test_a_loop_that_overflows_says_it_did_not_converge_and_warns_nothing(blocks
                                                   r"sweeps at t = 0\.2 s"):
             simulate(loop_net(blocks, bad_at=0.2, gain=1e10), backend="inprocess",
                      algebraic_loops="iterate")
-
-
-@pytest.mark.parametrize("status, label", [(2, "discard"), (3, "error")])
-def test_a_call_that_fails_inside_a_loop_names_it_and_its_time(blocks, monkeypatch, status,
-                                                               label):
-    wrap_units(monkeypatch, lambda u: failing(u, "get", status, 0.3) if u.name == "b"
-               else None)
-    with pytest.raises(SimulationError) as e:
-        simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
-    assert str(e.value) == f"instance 'b': outputs returned {label} at t = 0.3 s"
-    assert len(e.value.result.rows) == 3
-
-
-def test_a_warning_inside_a_loop_is_no_failure(blocks, monkeypatch):
-    wrap_units(monkeypatch, lambda u: failing(u, "get", 1, 0.0))
-    r = simulate(loop_net(blocks), backend="inprocess", algebraic_loops="iterate")
-    np.testing.assert_allclose(r.column("a.y"), 2.0, rtol=0, atol=1e-11)
