@@ -110,7 +110,7 @@ def test_a_delay_of_one_step_and_of_a_million_is_taken_and_one_more_is_not():
     # the class as imported and as a fresh import makes it (the parameter checks are
     # built when the class body runs: a fresh import runs them again)
     from blocks import ParameterError
-    from test_pinned_declarations import fresh_class
+    from conftest import fresh_class
     for cls in (Link, fresh_class(Link)):
         for delay in (1.0, 1e6):
             cls(name="l", delay=delay).initialize(0.0)
