@@ -17,9 +17,7 @@ from blocks import registry
 
 from conftest import assert_declared, fresh_class
 
-#: block -> (description, parameters (name, default, unit, description, verdicts on
-#: PROBES), inputs (name, start, unit, description), outputs (name, unit, description,
-#: depends), units of its own)
+#: block -> its declared interface, in the form conftest.assert_declared compares
 DECLARED = {
     'EightTrajectory': (
         'Eight-shaped reference trajectory with analytic heading, speed and turn rate',

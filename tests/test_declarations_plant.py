@@ -1,22 +1,14 @@
 """Pins the declared interface of the plant's built-in blocks (``plant/``: the
-kinematic and the dynamic robot): what its FMU's modelDescription.xml shows a user
-(names, defaults, units, descriptions, feed-through dependencies) and which values
-each parameter check accepts (the letters of ``conftest.CHECKS``).
-
-A slip in a declaration (a unit, a default, an output's ``depends``, a description
-that says the wrong thing, a check that lets ``p_drop = 1`` through) changes no
-trajectory the other tests look at, so this table is compared field by field. A change
-to a block's interface is made here on purpose, in the same commit.
-"""
+kinematic and the dynamic robot) field by field, as test_declarations_controllers.py
+does for the others (its docstring says why). A change to a block's interface is made
+here on purpose, in the same commit."""
 import pytest
 
 from blocks import registry
 
 from conftest import assert_declared, fresh_class
 
-#: block -> (description, parameters (name, default, unit, description, verdicts on
-#: PROBES), inputs (name, start, unit, description), outputs (name, unit, description,
-#: depends), units of its own)
+#: block -> its declared interface, in the form conftest.assert_declared compares
 DECLARED = {
     'WmrPlant': (
         'Non-holonomic wheeled mobile robot, kinematics at the look-ahead point (eq. 1-3), exact zero-order-hold step',
