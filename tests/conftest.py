@@ -1,12 +1,23 @@
-"""Shared fixtures and helpers: the FMUs built once, and the CLI run the way a user
-runs it (no traceback, no temporary folder left behind)."""
+"""Shared fixtures and helpers: the FMUs built once, the CLI run the way a user runs it
+(no traceback, no temporary folder left behind), wrappers of the units, closed loops,
+and the support that several test files share (plain blocks for the master, the
+declared interfaces' check, native hosts, a user block, hand-made metric columns)."""
 import atexit
 import glob
+import importlib.util
 import os
 import shutil
+import sys
 import tempfile
+import textwrap
+from pathlib import Path
 
+import numpy as np
 import pytest
+
+from orchestrator.formation.roles import Formation
+from orchestrator.networks.network import Network
+from thirdparty import compiler
 
 # A temporary folder of this test session alone (inherited by the runs it starts), so
 # that the leak checks below see only our own folders, not those of other
@@ -191,7 +202,6 @@ def closed_loop(cls, T, h=0.005, rho=0.0, each=None, **params):
     of ``each(follower, outputs)`` per step instead (for quantities that need the
     controller's state at that step)."""
     import math
-    import numpy as np
     from controllers import Afsbsmc, EightTrajectory, LEADER_GAINS
     from plant import WmrPlant
     leader_gains = {k: v for k, v in LEADER_GAINS.items() if not k.startswith("g")}
@@ -221,3 +231,147 @@ def closed_loop(cls, T, h=0.005, rho=0.0, each=None, **params):
         return a
     return {n: a[:, k] for k, n in enumerate(["t"] + [o.name for o in cls.OUTPUTS])}
 
+
+# -- plain blocks for the master's tests, run in process (test_master*, test_observers,
+# test_stepping, test_run_options): tests/fixtures/plain_blocks.py
+@pytest.fixture
+def blocks(tmp_path):
+    """tests/fixtures/plain_blocks.py, copied into the test's own folder."""
+    path = tmp_path / "pinned_blocks.py"
+    path.write_text((Path(__file__).parent / "fixtures" / "plain_blocks.py").read_text())
+    return path
+
+
+def clock_net(blocks, stop=1.0, step=0.1, start=0.0, follower_first=False, **params):
+    """A clock ``c`` and a follower ``f`` of its ``y``, on ``[start, stop]`` by ``step``."""
+    net = Network(name="clock")
+    net.experiment.start, net.experiment.stop, net.experiment.step = start, stop, step
+    if follower_first:
+        net.add("f", f"{blocks}:Follow")
+    net.add("c", f"{blocks}:Clock", **params)
+    if not follower_first:
+        net.add("f", f"{blocks}:Follow")
+    net.connect("c.y", "f.u")
+    return net
+
+
+def loop_net(blocks, bad_at=1e9, gain=2.0):
+    """Two echoes ``a`` and ``b``, each the other's input: an algebraic loop."""
+    net = Network(name="loop")
+    net.experiment.stop, net.experiment.step = 0.5, 0.1
+    net.add("a", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
+    net.add("b", f"{blocks}:Echo", bad_at=bad_at, gain=gain)
+    net.connect("a.y", "b.u")
+    net.connect("b.y", "a.u")
+    return net
+
+
+# -- the declared interfaces of the built-in blocks (test_declarations_*) ---------------
+#: the values every parameter check is asked about, in this order
+PROBES = (-1.0, 0.0, 0.5, 1.0, 1.5, 2.0)
+
+#: ``.`` = accepted; a letter = refused with this message
+CHECKS = {
+    'a': 'must be finite and >= 0',
+    'b': 'must be finite and > 0',
+    'c': 'must be 0 (torque inputs) or 1 (DC motors, voltage inputs)',
+    'd': 'must be a whole number >= 1',
+    'e': 'must be in [0, 1)',
+    'f': 'must be a whole number >= 0',
+    'g': 'must be a whole number from 1 to 1e+06',
+}
+
+
+def verdicts(check):
+    return "".join("." if check(x) is None else
+                   next(k for k, m in CHECKS.items() if m == check(x)) for x in PROBES)
+
+
+def assert_declared(cls, declared, fresh=False):
+    """``cls`` declares ``declared`` = (description, parameters (name, default, unit,
+    description, verdicts on PROBES), inputs (name, start, unit, description), outputs
+    (name, unit, description, depends), units of its own); a ``fresh`` class (below)
+    only its parameters, inputs and outputs."""
+    description, params, inputs, outputs, units = declared
+    if not fresh:
+        assert cls.DESCRIPTION == description
+    assert [(p.name, p.default, p.unit, p.description, verdicts(p.check))
+            for p in cls.PARAMETERS] == params
+    assert [(i.name, i.start, i.unit, i.description) for i in cls.INPUTS] == inputs
+    assert [(o.name, o.unit, o.description, tuple(o.depends)) for o in cls.OUTPUTS] == outputs
+    if not fresh:
+        assert dict(cls.UNIT_DEFINITIONS) == units
+
+
+def fresh_class(cls):
+    """``cls`` from a fresh run of its module's code, under the module's own name but
+    kept out of ``sys.modules``: the declarations are made again by the helpers that
+    build them (``_slots()``, ``_outputs()`` ...), not taken from the import at startup
+    (mutation testing imports every module once, before it activates a mutant)."""
+    module = sys.modules[cls.__module__]
+    spec = importlib.util.spec_from_file_location(module.__name__, module.__file__)
+    copy = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(copy)
+    return getattr(copy, cls.__name__)
+
+
+# -- native hosts (test_native_*): a C program with no Python, and its compiler --------
+BARE = {"PATH": "/usr/bin:/bin"}     # all the environment a native host gets here
+TIMEOUT = 120                        # [s] for any process a test starts
+
+
+def c_compiler():
+    """The C compiler (thirdparty.compiler), or the test is skipped."""
+    cc = compiler()
+    if cc is None:
+        pytest.skip("needs a C compiler")
+    return cc
+
+
+def outputs(c):
+    """A block's outputs by name."""
+    return dict(zip([o.name for o in type(c).OUTPUTS], c.outputs()))
+
+
+# -- user blocks (test_blocks, test_block_checks, test_registry) -------------------------
+#: a well-formed user block: a gain on ``u`` and a state driven by ``w``
+GOOD = '''
+from blocks import Block, Input, Output, Param
+
+class Blk(Block):
+    PARAMETERS = (Param("k", 2.0, "1", "gain"),)
+    INPUTS = (Input("u", 0.0, "m", "input"), Input("w", 0.0, "m/s", "other input"))
+    OUTPUTS = (Output("y", "m", "k u", ("u",)), Output("z", "m/s", "state"))
+
+    def _reset(self, start_time):
+        self.s = 0.0
+
+    def _evaluate(self):
+        return (self.k * self.u, self.s)
+
+    def _advance(self, t, h):
+        self.s += h * self.w
+'''
+
+
+def write_block(folder, text, name="blk.py"):
+    """``text`` (dedented) as the file ``folder / name``, in UTF-8."""
+    f = folder / name
+    f.write_text(textwrap.dedent(text), encoding="utf-8")
+    return f
+
+
+# -- hand-made columns for the metrics (test_metrics, test_metrics_spectrum) -----------
+def grid(n, dt):
+    """The times ``k dt`` of ``n`` rows."""
+    return np.arange(n) * dt
+
+
+def one_follower(n, v, dt=0.005):
+    """The columns of a leader i and one follower j, zero but for j's v and the time."""
+    from orchestrator.formation.metrics import metric_columns
+    formation = Formation("reference", "i", {"j": "i"})
+    cols = {c: np.zeros(n) for c in metric_columns(formation)}
+    cols["time"] = np.arange(n) * dt
+    cols["j_ctrl.v"] = v
+    return formation, cols
