@@ -78,8 +78,9 @@ def test_an_output_name_with_a_quote_reads_back_with_fmpy(tmp_path, capsys):
 
 
 # 12.5 ----------------------------------------------------------------------------------
-@pytest.mark.parametrize("extra", [["--limit", "A.x=0.35"], ["--set", "A.gain=nan"]],
-                         ids=["limit", "nan"])
+# (a NaN given with --set is refused before the run now, tests/test_bad_input.py; a
+# non-finite value that arises mid-run stops it as a bound does: test_numerical_failure)
+@pytest.mark.parametrize("extra", [["--limit", "A.x=0.35"]], ids=["limit"])
 def test_steps_and_rows_agree_after_a_stop(tmp_path, capsys, extra):
     fmu = typed_fmu(tmp_path / "f")
     net = one(fmu)
