@@ -77,7 +77,19 @@ def study_from_args(args):
         if not args.resume:
             raise StudyError("study: give a study file, a built-in study or a base network "
                              "(or --resume --out DIR)")
-        return None
+        if _shorthand_used(args):
+            raise StudyError("study --resume without a study: the factors are in the kept "
+                             "study.toml; give the study or base network to change them")
+        if not any(getattr(args, key) is not None for key in _OVERRIDES):
+            return None
+        # the options typed go onto the kept study: --resume compares, never drops them
+        from .engine import STUDY_FILE
+        kept = Path(args.out or ".") / STUDY_FILE
+        if not args.out or not kept.is_file():
+            return None
+        study = load_study(kept)
+        _override(study, args)
+        return study
     if target in BUILTIN_STUDIES or is_study_file(target):
         if _shorthand_used(args):
             raise StudyError(f"study {target}: the factors are in the study file; "
@@ -96,12 +108,20 @@ def study_from_args(args):
         study.factors += [parse_random(t) for t in args.random]
         if study.randoms:
             study.samples = 10
-    for key in ("stop", "step", "backend", "seed", "samples", "name", "on_limit"):
+    _override(study, args)
+    return study
+
+
+#: the options that set a key of the study
+_OVERRIDES = ("stop", "step", "backend", "seed", "samples", "name", "on_limit")
+
+
+def _override(study, args) -> None:
+    for key in _OVERRIDES:
         value = getattr(args, key)
         if value is not None:
             setattr(study, key, value)
     study.validate("study")
-    return study
 
 
 def default_out(study, root: Path = Path("results")) -> Path:

@@ -14,7 +14,9 @@ later) by a worker plugin, which writes them into the worker's own scratch folde
 
 A task never raises: a run that fails is a row with ``status = "failed"`` and the
 reason. A worker lost mid-run has its tasks rescheduled by the scheduler; a run whose
-worker died on it ``distributed.scheduler.allowed-failures`` times is a failed row. The
+worker died on it ``distributed.scheduler.allowed-failures`` + 1 times (a run that ends
+its process) is a row with ``status = "crashed"`` and its grid point, and the study goes
+on. The
 client writes each run's row once, keyed by its content hash, so a run that was
 rescheduled or finished twice still appears once.
 """
@@ -93,6 +95,20 @@ class ShipFiles(_PluginBase):
 
     def teardown(self, worker) -> None:
         shutil.rmtree(shipped_folder(worker.local_directory, self.digest), ignore_errors=True)
+
+
+class IgnoreInterrupt(_PluginBase):
+    """A local cluster's workers ignore SIGINT, now and after a restart: Ctrl-C reaches
+    the whole process group, and the client alone stops the study (workers that died
+    with it made Dask log a ``CommClosedError`` traceback); the client closes them."""
+
+    name = "formation-cosim-ignore-sigint"
+
+    def setup(self, worker) -> None:
+        import signal
+        import threading
+        if threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def shipped_folder(local_directory: str, digest: str) -> Path:
@@ -225,10 +241,14 @@ def _prepare_out(study: Optional[Study], out: Path, resume: bool, force: bool) -
     stored = out / STUDY_FILE
     if resume and stored.is_file():
         kept = load_study(stored)
-        if study is not None and study.to_dict() != kept.to_dict():
-            raise StudyError(f"--resume: {out} holds another study ({stored}); resume it "
-                             "without changing its factors, or choose another --out")
-        return kept
+        changed = [] if study is None else differences(kept, study)
+        if not changed:
+            return kept
+        if not force:
+            raise StudyError(f"--resume: {out} holds another study ({stored}): "
+                             f"{'; '.join(changed)}; resume it as it is, pass --force to "
+                             "start this one there instead, or choose another --out")
+        resume = False                     # --force: this study, started again
     if study is None:
         raise StudyError(f"--resume: {out} holds no {STUDY_FILE}; give the study to run")
     from ..running.store import LOCK_NAME
@@ -243,6 +263,24 @@ def _prepare_out(study: Optional[Study], out: Path, resume: bool, force: bool) -
         shutil.rmtree(out / "figures", ignore_errors=True)
     study.save(stored)
     return study
+
+
+def differences(kept: Study, given: Study) -> List[str]:
+    """What ``given`` changes in the ``kept`` study, one phrase per key or factor:
+    ``stop 8.0 kept, 9.0 given``."""
+    a, b = kept.to_dict(), given.to_dict()
+    out = []
+    for table in ("study", "factors"):
+        ka, kb = a[table], b[table]
+        for key in list(ka) + [k for k in kb if k not in ka]:
+            if ka.get(key) != kb.get(key):
+                name = key if table == "study" else f"factor {key}"
+                out.append(f"{name} {_shown(ka.get(key))} kept, {_shown(kb.get(key))} given")
+    return out
+
+
+def _shown(value) -> str:
+    return "(none)" if value is None else repr(value)
 
 
 def base_networks(study: Study) -> dict:
@@ -339,6 +377,19 @@ WORKER_CONFIG = {
 }
 
 
+def check_scheduler(address: str) -> None:
+    """Refuse, in one line, a ``--scheduler`` that is not a Dask address (before any
+    folder is made): ``tcp://HOST:PORT``, ``tls://...``, ``HOST:PORT``."""
+    from distributed.comm.addressing import get_address_host_port
+    try:
+        _, port = get_address_host_port(address)
+    except ValueError as exc:
+        raise StudyError(f"--scheduler {address!r}: not a Dask scheduler address ({exc}); "
+                         "give tcp://HOST:PORT, as `dask scheduler` prints it") from None
+    if not 0 < port < 65536:
+        raise StudyError(f"--scheduler {address!r}: port {port} is not 1..65535")
+
+
 def _client(scheduler: Optional[str], workers: Optional[int]):
     from distributed import Client, LocalCluster
     if not logging.getLogger("formation_cosim").isEnabledFor(logging.INFO):
@@ -406,9 +457,22 @@ def pin_workers(client) -> Dict[str, int]:
             for k, addr in enumerate(workers)}
 
 
-def _failed_row(run: Run, reason: str) -> dict:
+def _lost_row(run: Run, exc: BaseException) -> dict:
+    """The row of a run whose task gave no row: ``crashed`` when its worker died on it
+    ``distributed.scheduler.allowed-failures`` + 1 times (Dask's ``KilledWorker``: the
+    run ends its process, by ``os._exit``, a segfault or the kernel's OOM killer),
+    ``failed`` for any other error of the cluster. One line either way."""
+    from distributed import KilledWorker
+    if isinstance(exc, KilledWorker):
+        status = "crashed"
+        reason = ("its worker process died each time it ran it (ended by the run: "
+                  "os._exit, a crash in native code, out of memory); Dask gave it up "
+                  "after distributed.scheduler.allowed-failures retries")
+    else:
+        status = "failed"
+        reason = f"the task failed on the cluster: {type(exc).__name__}: {exc}"
     return {"run": run.run, "hash": run.hash, "sample": run.sample, **run.values,
-            "status": "failed", "reason": reason}
+            "status": status, "reason": " ".join(reason.split())}
 
 
 def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,
@@ -421,22 +485,30 @@ def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,
     study into it is refused in one line.
 
     ``study=None`` with ``resume=True`` continues the study kept in ``out``."""
+    from ..running.signals import stop_signals
     from ..running.store import OutputFolder
     started = time.monotonic()
-    with OutputFolder(out, force=True, what="--out") as folder:
+    # the signals are a request to stop from the first moment to the last, so that a
+    # SIGTERM while the cluster starts or closes stops the study as one in a run does
+    if scheduler is not None:
+        check_scheduler(scheduler)
+    nets = base_networks(study) if study is not None else None   # refused: no folder made
+    with stop_signals() as stop, OutputFolder(out, force=True, what="--out") as folder:
         out = folder.path
+        given = study
         study = _prepare_out(study, out, resume, force)
         outcome = _run_locked(study, out, workers, scheduler, resume, keep_rows, quiet,
-                              fmu_dir, plots, on_row, stream)
+                              fmu_dir, plots, on_row, stream, stop,
+                              nets if study is given else None)
     outcome.wall_s = time.monotonic() - started
     return outcome
 
 
 def _run_locked(study, out, workers, scheduler, resume, keep_rows, quiet, fmu_dir, plots,
-                on_row, stream) -> Outcome:
+                on_row, stream, stop, nets) -> Outcome:
     import tempfile
     from ..files.atomic import write_bytes
-    nets = base_networks(study)
+    nets = nets or base_networks(study)
     runs = expand(study)
     columns = columns_for([f.name for f in study.factors], formation_of(next(iter(nets.values()))))
     header, kept = read_journal(out / TABLE_CSV)
@@ -461,15 +533,16 @@ def _run_locked(study, out, workers, scheduler, resume, keep_rows, quiet, fmu_di
                      f"running the {len(todo)} left")
     outcome = Outcome(out, len(runs), progress.already, 0, 0, 0.0)
     try:
-        signal = _run_tasks(study, todo, nets, writer, progress, outcome, workers,
-                            scheduler, keep_rows, fmu_dir, on_row) if todo else None
+        if todo and not stop:
+            _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
+                       keep_rows, fmu_dir, on_row)
     finally:
         progress.close()
-    writer.finish()
-    if signal is not None:
-        exc = RunInterrupted(f"{signal.describe()}: {len(writer.rows)} of {len(runs)} runs "
+        writer.finish()          # both files from the journal's rows, whatever ended it
+    if stop:
+        exc = RunInterrupted(f"{stop.describe()}: {len(writer.rows)} of {len(runs)} runs "
                              f"are in {out / TABLE_CSV}; continue with --resume --out {out}")
-        exc.exit_code = signal.exit_code
+        exc.exit_code = stop.exit_code
         raise exc
     outcome.failed = sum(1 for r in writer.rows if r["status"] != "ok")
     if plots:
@@ -480,8 +553,8 @@ def _run_locked(study, out, workers, scheduler, resume, keep_rows, quiet, fmu_di
 
 def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
                keep_rows, fmu_dir, on_row):
-    """The runs ``todo`` on the engine of many runs over the study's Dask client;
-    the signal that stopped them, or None."""
+    """The runs ``todo`` on the engine of many runs over the study's Dask client (a
+    signal that stops them is in the study's stop request)."""
     from ..batch.engine import run_many
     from ..batch.pools import DaskPool
     plugin, shipped = _shipping(study, nets, fmu_dir)
@@ -499,9 +572,7 @@ def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
         def done(i: int, value) -> None:
             run = todo[i]
             if isinstance(value, BaseException):
-                row = _failed_row(run, f"the task failed on the cluster: "
-                                       f"{type(value).__name__}: {value}")
-                series = None
+                row, series = _lost_row(run, value), None
             else:
                 row, series = value["row"], value["series"]
             if not writer.add(row):
@@ -514,10 +585,9 @@ def _run_tasks(study, todo, nets, writer, progress, outcome, workers, scheduler,
                 on_row(row)
 
         tasks = [_task(study, run, nets, digest, shipped, keep_rows) for run in todo]
-        stopped = run_many(execute, tasks, pool, on_done=done,
-                           keys=[f"fcosim-run-{run.hash[:24]}" for run in todo])
+        run_many(execute, tasks, pool, on_done=done,
+                 keys=[f"fcosim-run-{run.hash[:24]}" for run in todo])
         outcome.tasks_s = time.monotonic() - t
-    return stopped if stopped.signum is not None else None
 
 
 @contextmanager
@@ -531,6 +601,8 @@ def study_client(scheduler: Optional[str] = None, workers: Optional[int] = None,
     try:
         if plugin is not None:
             client.register_plugin(plugin)
+        if cluster is not None:
+            client.register_plugin(IgnoreInterrupt())
         client.run(_warm_up)
         if cluster is not None:                # ours: one core per worker
             pin_workers(client)

@@ -566,10 +566,21 @@ def _targets(net: Network, name: str) -> List[Tuple[str, str, str]]:
 
 
 def check_factors(study: Study, net: Network) -> None:
-    """Refuse, before any run, a factor the base network cannot take."""
+    """Refuse, before any run, a factor the base network cannot take, and two factors
+    that reach one parameter (``followers.k`` and ``j_ctrl.k1``: the row would name one
+    value, the run would use the other)."""
+    reached: Dict[Tuple[str, str], str] = {}
     for f in study.factors:
-        if f.name != CONTROLLER:
-            _targets(net, f.name)
+        if f.name == CONTROLLER:
+            continue
+        for how, inst, param in _targets(net, f.name):
+            params = ([k for k, a in net.blocks[inst].parameters.items()
+                       if k.startswith("a_") and a != 0.0] if how == "pulse" else [param])
+            for p in params:
+                other = reached.setdefault((inst, p), f.name)
+                if other != f.name:
+                    raise StudyError(f"factors {other!r} and {f.name!r} both set "
+                                     f"{inst}.{p}; keep one of them")
 
 
 def apply(net: Network, values: Dict[str, Value]) -> Network:

@@ -136,11 +136,16 @@ class TableWriter:
                  parquet_every: float = 2.0) -> None:
         self.out = Path(out)
         self.columns = list(columns)
-        self.rows: List[dict] = list(rows)
-        self.hashes = {r["hash"] for r in self.rows}
+        self.rows: List[dict] = []
+        self.hashes = set()
+        for r in rows:             # a row twice in the journal (by hand, or a copy) is one
+            if r["hash"] not in self.hashes:
+                self.hashes.add(r["hash"])
+                self.rows.append(r)
         self.parquet_every = parquet_every
         self._last_parquet = 0.0
         self._rewrite_csv()        # a clean journal: the header and the rows kept
+        self.write_parquet()       # and the table the same, from the first row on
         self._fh = open(self.out / TABLE_CSV, "a", encoding="utf-8", newline="")
         self._csv = csv.writer(self._fh, lineterminator="\n")
 
