@@ -203,6 +203,10 @@ class Study:
         if self.samples > 1 and not any(f.random for f in self.factors):
             raise StudyError(f"{where}: samples = {self.samples} but no factor is random; "
                              "add a random factor or drop samples")
+        for what, text in [("name", self.name)] + [("factor", f.name) for f in self.factors]:
+            if not str(text).isprintable():
+                raise StudyError(f"{where}: the {what} {text!r} holds a control character "
+                                 "(a NUL, a newline); use letters, digits and _.-")
         names = [f.name for f in self.factors]
         for n in names:
             if names.count(n) > 1:
@@ -304,7 +308,8 @@ def _clean(x: float) -> float:
 
 
 def _linspace(lo: float, hi: float, n, where: str) -> Tuple[float, ...]:
-    if isinstance(n, bool) or not isinstance(n, (int, float)) or n != int(n) or n < 1:
+    if (isinstance(n, bool) or not isinstance(n, (int, float))
+            or (isinstance(n, float) and not n.is_integer()) or n < 1):
         raise StudyError(f"{where}: linspace count N = {n!r} must be a whole number >= 1")
     n = int(n)
     check_size(n, where)                 # before a value is made

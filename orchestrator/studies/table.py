@@ -28,6 +28,7 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..files.atomic import atomic_path, write_text
+from .spec import StudyError
 
 __all__ = ["metric_columns", "columns_for", "flatten_summary", "settling_times",
            "TableWriter", "read_journal", "read_parquet", "TABLE_CSV", "TABLE_PARQUET"]
@@ -209,24 +210,32 @@ def read_journal(path: Path, columns: Optional[List[str]] = None) -> Tuple[List[
     """``(columns, rows)`` of a ``runs.csv``; a last line cut short by a killed study
     (too few cells, or a cell that is not a number where one belongs) is left out."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         return list(columns or []), []
-    with open(path, encoding="utf-8", newline="") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        if header is None:
-            return list(columns or []), []
-        rows = []
-        for cells in reader:
-            if len(cells) != len(header):
-                continue
-            try:
-                row = {c: _parse(c, v) for c, v in zip(header, cells)}
-            except ValueError:
-                continue
-            if row.get("run") is None or not row.get("hash"):
-                continue
-            rows.append(row)
+    if not path.is_file():
+        raise StudyError(f"{path}: the study's journal is not a file; move it away, or "
+                         "choose another --out")
+    try:
+        with open(path, encoding="utf-8", newline="") as fh:
+            lines = list(csv.reader(fh))
+    except (UnicodeDecodeError, csv.Error, OSError) as exc:
+        raise StudyError(f"{path}: the study's journal cannot be read ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())}); start again with --force, or "
+                         "choose another --out") from None
+    if not lines:
+        return list(columns or []), []
+    header = lines[0]
+    rows = []
+    for cells in lines[1:]:
+        if len(cells) != len(header):
+            continue
+        try:
+            row = {c: _parse(c, v) for c, v in zip(header, cells)}
+        except ValueError:
+            continue
+        if row.get("run") is None or not row.get("hash"):
+            continue
+        rows.append(row)
     return header, rows
 
 
