@@ -148,7 +148,10 @@ def test_resume_force_with_a_changed_option_starts_the_new_study(tmp_path):
     assert "stop = 1.0" in (out / "study.toml").read_text()
 
 
-def _stop_mid_study(tmp_path, signum, ignore_sigint):
+def _stop_mid_study(tmp_path, signum, ignore_sigint, rows):
+    """The exit code, stderr and folder of a study of 24 runs sent ``signum`` once
+    ``rows`` rows are in its journal (0: once its folder holds study.toml, while the
+    local cluster starts)."""
     out = tmp_path / "out"
     pre = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if ignore_sigint else None
     p = study("kinematic", "--grid", "j_ctrl.k1=" + ",".join(
@@ -157,7 +160,9 @@ def _stop_mid_study(tmp_path, signum, ignore_sigint):
     try:
         end = time.monotonic() + TIMEOUT
         while time.monotonic() < end:
-            if (out / TABLE_CSV).is_file() and len(rows_of(out)) >= 2:
+            if rows == 0 and (out / "study.toml").is_file():
+                break
+            if rows and (out / TABLE_CSV).is_file() and len(rows_of(out)) >= rows:
                 break
             time.sleep(0.1)
         else:
@@ -176,15 +181,18 @@ def _stop_mid_study(tmp_path, signum, ignore_sigint):
     return p.returncode, err, out
 
 
-@pytest.mark.parametrize("signum, ignore_sigint, code", [
-    (signal.SIGINT, False, 130), (signal.SIGTERM, True, 143)])
+@pytest.mark.parametrize("signum, ignore_sigint, rows, code", [
+    (signal.SIGINT, False, 2, 130),       # Ctrl-C: to the workers too
+    (signal.SIGTERM, True, 2, 143),       # started from a script with `&`
+    (signal.SIGTERM, True, 0, 143),       # while the cluster starts
+], ids=["SIGINT to the group", "SIGTERM, SIGINT ignored", "SIGTERM at the start"])
 def test_a_signal_stops_the_study_in_one_line_with_both_tables_equal(
-        tmp_path, signum, ignore_sigint, code):
-    rc, err, out = _stop_mid_study(tmp_path, signum, ignore_sigint)
+        tmp_path, signum, ignore_sigint, rows, code):
+    rc, err, out = _stop_mid_study(tmp_path, signum, ignore_sigint, rows)
     assert rc == code, err[-3000:]
     assert "Traceback" not in err and "CommClosedError" not in err, err[-3000:]
     last = [line for line in err.splitlines() if line.startswith("formation-cosim: error")]
     assert len(last) == 1 and f"--resume --out {out}" in last[0], err[-3000:]
     journal = [r["hash"] for r in read_journal(out / TABLE_CSV)[1]]
     assert journal == [r["hash"] for r in read_parquet(out / "runs.parquet")[1]]
-    assert len(journal) >= 2
+    assert len(journal) >= rows
