@@ -186,8 +186,13 @@ def _execute(task: dict, fmu_dir: Optional[Path]) -> dict:
     finally:
         if scratch is not None:
             shutil.rmtree(scratch, ignore_errors=True)
+    row["reason"] = _one_line(row["reason"])     # one row, one line, whatever the cause
     row["wall_s"] = time.perf_counter() - started
     return {"row": row, "series": series}
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
 
 
 #: what ``run_into`` adds to a summary about its files, not metrics of the run
@@ -472,7 +477,7 @@ def _lost_row(run: Run, exc: BaseException) -> dict:
         status = "failed"
         reason = f"the task failed on the cluster: {type(exc).__name__}: {exc}"
     return {"run": run.run, "hash": run.hash, "sample": run.sample, **run.values,
-            "status": status, "reason": " ".join(reason.split())}
+            "status": status, "reason": _one_line(reason)}
 
 
 def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,

@@ -2,16 +2,18 @@
 
 Columns: ``run`` (index in expansion order), ``hash`` (the content hash ``--resume``
 looks up), one column per factor, ``sample`` (draw index, -1 without random factors),
-``status`` (``ok`` or ``failed``) and ``reason``, every metric of ``summary.json``
-flattened (``rms.j.L``, ``chattering.i.v.tv_per_s``, ``guard_hits.l`` ...) with
+``status`` (``ok``, ``failed`` or ``crashed``) and ``reason``, every metric of
+``summary.json`` flattened (``rms.j.L``, ``chattering.i.v.tv_per_s``, ``guard_hits.l`` ...) with
 ``rms.mean.L``/``rms.mean.Psi`` over the followers, the followers' mean total variation
 ``chattering.followers.v.tv_per_s``/``...omega...``, each follower's settling time
 ``settle.j`` and ``settle.max``, the flags raised (``flags``), the last time reached
 (``t_end``) and the run's wall time ``wall_s``.
 
-``runs.csv`` is the journal: each finished run is appended and flushed to disk at
-once, so a killed study loses nothing finished; ``runs.parquet`` is rewritten from it
-(atomically) every few seconds and at the end. At the end both are sorted by run, so
+``runs.csv`` is the journal and the one source of the table: each finished run is
+appended and flushed to disk at once, so a killed study loses nothing finished; a row
+whose hash is in it twice is kept once. ``runs.parquet`` is made from the same rows
+(atomically) every few seconds, and at every end of the study both are rewritten
+atomically from them, so the two agree. At the end both are sorted by run, so
 the same study gives the same table whatever the number of workers and the order in
 which runs finished (but for ``wall_s``, which measures the machine).
 """
@@ -220,8 +222,8 @@ def read_journal(path: Path, columns: Optional[List[str]] = None) -> Tuple[List[
             lines = list(csv.reader(fh))
     except (UnicodeDecodeError, csv.Error, OSError) as exc:
         raise StudyError(f"{path}: the study's journal cannot be read ({type(exc).__name__}: "
-                         f"{' '.join(str(exc).split())}); start again with --force, or "
-                         "choose another --out") from None
+                         f"{' '.join(str(exc).split())}); start the study again with --force "
+                         "(without --resume), or choose another --out") from None
     if not lines:
         return list(columns or []), []
     header = lines[0]
