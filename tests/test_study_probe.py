@@ -57,6 +57,8 @@ def test_a_bad_study_file_is_one_line_and_exit_2(capsys, tmp_path, label, text):
     ["--linspace", "j_ctrl.k1=0:1e400:3"], ["--stop", "inf"], ["--stop", "nan"],
     ["--name", "a\0b"], ["--grid", "j_ctrl.k1\0=1"],
     ["--grid", "followers.k=0.1", "--grid", "j_ctrl.k1=0.5"],
+    ["--grid", "j_ctrl.k1=0.1", "--workers", "0"],
+    ["--grid", "j_ctrl.k1=0.1", "--workers", "2", "--scheduler", "tcp://127.0.0.1:8786"],
 ], ids=lambda a: " ".join(a)[:30])
 def test_a_bad_command_line_is_one_line_and_exit_2(capsys, tmp_path, argv):
     _refused(capsys, tmp_path, "kinematic", *argv, "--out", tmp_path / "o")

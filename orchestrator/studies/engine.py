@@ -16,8 +16,7 @@ A task never raises: a run that fails is a row with ``status = "failed"`` and th
 reason. A worker lost mid-run has its tasks rescheduled by the scheduler; a run whose
 worker died on it ``distributed.scheduler.allowed-failures`` + 1 times (a run that ends
 its process) is a row with ``status = "crashed"`` and its grid point, and the study goes
-on. The
-client writes each run's row once, keyed by its content hash, so a run that was
+on. The client writes each run's row once, keyed by its content hash, so a run that was
 rescheduled or finished twice still appears once.
 """
 from __future__ import annotations
@@ -382,10 +381,18 @@ WORKER_CONFIG = {
 }
 
 
-def check_scheduler(address: str) -> None:
-    """Refuse, in one line, a ``--scheduler`` that is not a Dask address (before any
-    folder is made): ``tcp://HOST:PORT``, ``tls://...``, ``HOST:PORT``."""
+def check_cluster(scheduler: Optional[str], workers: Optional[int]) -> None:
+    """Refuse, in one line, ``--workers`` below 1 or with ``--scheduler``, and a
+    ``--scheduler`` that is not a Dask address (``tcp://HOST:PORT``, ``HOST:PORT``)."""
+    if scheduler is None:
+        if workers is not None and workers < 1:
+            raise StudyError(f"--workers {workers}: need at least 1")
+        return
+    if workers is not None:
+        raise StudyError("--workers sizes the local cluster; a cluster given by "
+                         "--scheduler has the workers started there")
     from distributed.comm.addressing import get_address_host_port
+    address = scheduler
     try:
         _, port = get_address_host_port(address)
     except ValueError as exc:
@@ -402,10 +409,8 @@ def _client(scheduler: Optional[str], workers: Optional[int]):
         for name in ("distributed", "distributed.scheduler", "distributed.nanny",
                      "distributed.core", "distributed.worker", "distributed.http.proxy"):
             logging.getLogger(name).setLevel(logging.WARNING)
+    check_cluster(scheduler, workers)
     if scheduler:
-        if workers is not None:
-            raise StudyError("--workers sizes the local cluster; a cluster given by "
-                             "--scheduler has the workers started there")
         try:
             client = Client(scheduler, timeout="30s")
         except (OSError, TimeoutError) as exc:
@@ -413,8 +418,6 @@ def _client(scheduler: Optional[str], workers: Optional[int]):
                              "with `dask scheduler` and check the address") from None
         return client, None
     n = workers if workers is not None else (os.cpu_count() or 1)
-    if n < 1:
-        raise StudyError(f"--workers {n}: need at least 1")
     import dask
     with dask.config.set(WORKER_CONFIG):
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
@@ -493,11 +496,10 @@ def run_study(study: Optional[Study], out: Path, workers: Optional[int] = None,
     from ..running.signals import stop_signals
     from ..running.store import OutputFolder
     started = time.monotonic()
+    check_cluster(scheduler, workers)      # refused before a folder is made
+    nets = base_networks(study) if study is not None else None
     # the signals are a request to stop from the first moment to the last, so that a
     # SIGTERM while the cluster starts or closes stops the study as one in a run does
-    if scheduler is not None:
-        check_scheduler(scheduler)
-    nets = base_networks(study) if study is not None else None   # refused: no folder made
     with stop_signals() as stop, OutputFolder(out, force=True, what="--out") as folder:
         out = folder.path
         given = study
