@@ -203,8 +203,8 @@ def _output(net, keep_rows: bool):
     output at every step (sent to the study's ``rows/``), else the time of its first and
     last rows only (the row of the table is made from the metrics, from every row)."""
     from ..running.job import OutputOptions
-    if keep_rows:
-        return OutputOptions()
+    if keep_rows:                  # every output at every step, as docs/studies.md says
+        return OutputOptions(record="all")
     exp = net.experiment
     steps = int(round((exp.stop - exp.start) / exp.step)) if exp.step > 0 else 1
     return OutputOptions(variables=["time"], interval=max(1, steps))
