@@ -38,8 +38,8 @@ from .spec import CONTROLLER, Run, Study, StudyError, apply, check_factors, expa
 from .table import (TABLE_CSV, TABLE_PARQUET, TableWriter, columns_for, flatten_summary,
                     read_journal, settling_times)
 
-__all__ = ["run_study", "execute", "base_networks", "tasks_of", "ShipFiles", "Outcome",
-           "STUDY_FILE"]
+__all__ = ["run_study", "execute", "base_networks", "tasks_of", "ShipFiles",
+           "IgnoreInterrupt", "Outcome", "STUDY_FILE", "check_cluster", "differences"]
 
 log = logging.getLogger(__name__)
 
