@@ -203,6 +203,10 @@ class Study:
         if self.samples > 1 and not any(f.random for f in self.factors):
             raise StudyError(f"{where}: samples = {self.samples} but no factor is random; "
                              "add a random factor or drop samples")
+        for what, text in [("name", self.name)] + [("factor", f.name) for f in self.factors]:
+            if not str(text).isprintable():
+                raise StudyError(f"{where}: the {what} {text!r} holds a control character "
+                                 "(a NUL, a newline); use letters, digits and _.-")
         names = [f.name for f in self.factors]
         for n in names:
             if names.count(n) > 1:
@@ -304,7 +308,8 @@ def _clean(x: float) -> float:
 
 
 def _linspace(lo: float, hi: float, n, where: str) -> Tuple[float, ...]:
-    if isinstance(n, bool) or not isinstance(n, (int, float)) or n != int(n) or n < 1:
+    if (isinstance(n, bool) or not isinstance(n, (int, float))
+            or (isinstance(n, float) and not n.is_integer()) or n < 1):
         raise StudyError(f"{where}: linspace count N = {n!r} must be a whole number >= 1")
     n = int(n)
     check_size(n, where)                 # before a value is made
@@ -566,10 +571,21 @@ def _targets(net: Network, name: str) -> List[Tuple[str, str, str]]:
 
 
 def check_factors(study: Study, net: Network) -> None:
-    """Refuse, before any run, a factor the base network cannot take."""
+    """Refuse, before any run, a factor the base network cannot take, and two factors
+    that reach one parameter (``followers.k`` and ``j_ctrl.k1``: the row would name one
+    value, the run would use the other)."""
+    reached: Dict[Tuple[str, str], str] = {}
     for f in study.factors:
-        if f.name != CONTROLLER:
-            _targets(net, f.name)
+        if f.name == CONTROLLER:
+            continue
+        for how, inst, param in _targets(net, f.name):
+            params = ([k for k, a in net.blocks[inst].parameters.items()
+                       if k.startswith("a_") and a != 0.0] if how == "pulse" else [param])
+            for p in params:
+                other = reached.setdefault((inst, p), f.name)
+                if other != f.name:
+                    raise StudyError(f"factors {other!r} and {f.name!r} both set "
+                                     f"{inst}.{p}; keep one of them")
 
 
 def apply(net: Network, values: Dict[str, Value]) -> Network:

@@ -2,16 +2,18 @@
 
 Columns: ``run`` (index in expansion order), ``hash`` (the content hash ``--resume``
 looks up), one column per factor, ``sample`` (draw index, -1 without random factors),
-``status`` (``ok`` or ``failed``) and ``reason``, every metric of ``summary.json``
-flattened (``rms.j.L``, ``chattering.i.v.tv_per_s``, ``guard_hits.l`` ...) with
+``status`` (``ok``, ``failed`` or ``crashed``) and ``reason``, every metric of
+``summary.json`` flattened (``rms.j.L``, ``chattering.i.v.tv_per_s``, ``guard_hits.l`` ...) with
 ``rms.mean.L``/``rms.mean.Psi`` over the followers, the followers' mean total variation
 ``chattering.followers.v.tv_per_s``/``...omega...``, each follower's settling time
 ``settle.j`` and ``settle.max``, the flags raised (``flags``), the last time reached
 (``t_end``) and the run's wall time ``wall_s``.
 
-``runs.csv`` is the journal: each finished run is appended and flushed to disk at
-once, so a killed study loses nothing finished; ``runs.parquet`` is rewritten from it
-(atomically) every few seconds and at the end. At the end both are sorted by run, so
+``runs.csv`` is the journal and the one source of the table: each finished run is
+appended and flushed to disk at once, so a killed study loses nothing finished; a row
+whose hash is in it twice is kept once. ``runs.parquet`` is made from the same rows
+(atomically) every few seconds, and at every end of the study both are rewritten
+atomically from them, so the two agree. At the end both are sorted by run, so
 the same study gives the same table whatever the number of workers and the order in
 which runs finished (but for ``wall_s``, which measures the machine).
 """
@@ -28,6 +30,7 @@ from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..files.atomic import atomic_path, write_text
+from .spec import StudyError
 
 __all__ = ["metric_columns", "columns_for", "flatten_summary", "settling_times",
            "TableWriter", "read_journal", "read_parquet", "TABLE_CSV", "TABLE_PARQUET"]
@@ -136,11 +139,16 @@ class TableWriter:
                  parquet_every: float = 2.0) -> None:
         self.out = Path(out)
         self.columns = list(columns)
-        self.rows: List[dict] = list(rows)
-        self.hashes = {r["hash"] for r in self.rows}
+        self.rows: List[dict] = []
+        self.hashes = set()
+        for r in rows:             # a row twice in the journal (by hand, or a copy) is one
+            if r["hash"] not in self.hashes:
+                self.hashes.add(r["hash"])
+                self.rows.append(r)
         self.parquet_every = parquet_every
         self._last_parquet = 0.0
         self._rewrite_csv()        # a clean journal: the header and the rows kept
+        self.write_parquet()       # and the table the same, from the first row on
         self._fh = open(self.out / TABLE_CSV, "a", encoding="utf-8", newline="")
         self._csv = csv.writer(self._fh, lineterminator="\n")
 
@@ -204,24 +212,32 @@ def read_journal(path: Path, columns: Optional[List[str]] = None) -> Tuple[List[
     """``(columns, rows)`` of a ``runs.csv``; a last line cut short by a killed study
     (too few cells, or a cell that is not a number where one belongs) is left out."""
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         return list(columns or []), []
-    with open(path, encoding="utf-8", newline="") as fh:
-        reader = csv.reader(fh)
-        header = next(reader, None)
-        if header is None:
-            return list(columns or []), []
-        rows = []
-        for cells in reader:
-            if len(cells) != len(header):
-                continue
-            try:
-                row = {c: _parse(c, v) for c, v in zip(header, cells)}
-            except ValueError:
-                continue
-            if row.get("run") is None or not row.get("hash"):
-                continue
-            rows.append(row)
+    if not path.is_file():
+        raise StudyError(f"{path}: the study's journal is not a file; move it away, or "
+                         "choose another --out")
+    try:
+        with open(path, encoding="utf-8", newline="") as fh:
+            lines = list(csv.reader(fh))
+    except (UnicodeDecodeError, csv.Error, OSError) as exc:
+        raise StudyError(f"{path}: the study's journal cannot be read ({type(exc).__name__}: "
+                         f"{' '.join(str(exc).split())}); start the study again with --force "
+                         "(without --resume), or choose another --out") from None
+    if not lines:
+        return list(columns or []), []
+    header = lines[0]
+    rows = []
+    for cells in lines[1:]:
+        if len(cells) != len(header):
+            continue
+        try:
+            row = {c: _parse(c, v) for c, v in zip(header, cells)}
+        except ValueError:
+            continue
+        if row.get("run") is None or not row.get("hash"):
+            continue
+        rows.append(row)
     return header, rows
 
 
