@@ -85,6 +85,9 @@ class Interface:
     depends: Dict[str, Tuple[str, ...]] = field(default_factory=dict)   # output -> inputs
     description: str = ""
     variables: List[Variable] = field(default_factory=list)             # all, in order
+    #: outputs whose model description declares no dependencies: by FMI each one
+    #: depends on every input (``depends`` says so), assumed rather than declared
+    assumed: Tuple[str, ...] = ()
 
     def ft_inputs(self) -> set:
         return {i for deps in self.depends.values() for i in deps}
@@ -141,13 +144,17 @@ def interface_from_model_description(md) -> Interface:
         elif v.causality == "parameter":
             itf.parameters[v.name] = v
     all_inputs = tuple(itf.inputs)
+    declared = set()
     for u in md.outputs:
         # FMI 2.0: no dependencies attribute = depends on every input
         deps = all_inputs if u.dependencies is None else tuple(
             d.name for d in u.dependencies if d.causality == "input")
         itf.depends[u.variable.name] = deps
+        if u.dependencies is not None:
+            declared.add(u.variable.name)
     for o in itf.outputs:
         itf.depends.setdefault(o, all_inputs)
+    itf.assumed = tuple(o for o in itf.outputs if o not in declared and all_inputs)
     return itf
 
 

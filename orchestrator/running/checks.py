@@ -48,7 +48,7 @@ def check_network(net: Network, fmu_dir: Optional[Path] = None,
                                 base=net.base)
                  for n, b in net.blocks.items()}
         itfs = interfaces_of(net, fmu_dir=fmu_dir, cache=cache)
-        sched = plan(net, itfs, algebraic_loops)
+        sched = plan(net, itfs, algebraic_loops, delayed=net.stepping == "jacobi")
         if instantiate:
             first: Dict[Path, str] = {}
             for name, path in paths.items():

@@ -125,7 +125,7 @@ def network_info_lines(net: Network, fmu_dir: Optional[Path],
         cache.close()
     refusal = None
     try:
-        p = plan(net, itfs, algebraic_loops)
+        p = plan(net, itfs, algebraic_loops, delayed=stepping == "jacobi")
     except NetworkError as exc:
         if algebraic_loops == "iterate":
             raise
@@ -149,6 +149,10 @@ def network_info_lines(net: Network, fmu_dir: Optional[Path],
         lines.append(f"run refuses it: {refusal}")
     elif p.loops and stepping == "zero-delay":
         lines.append("run iterates each loop to a fixed point at every step")
+    elif p.loops and stepping == "jacobi":
+        lines.append("run (jacobi) steps every unit on the values of the last exchange, "
+                     "as libcosim does: one step of delay on every wire, so no loop is "
+                     "solved")
     elif p.loops:
         lines.append(f"run ({stepping}) steps every unit, then moves the values: each "
                      "loop is iterated at the start time only, and one step late after")

@@ -41,7 +41,7 @@ __all__ = ["RunOptions", "Master", "plan", "simulate", "RunResult", "interfaces_
 
 log = logging.getLogger(__name__)
 
-#: zero-delay: the product. jacobi: step all, then transfer (libcosim).
+#: zero-delay: the product. jacobi: step all, then transfer (libcosim), no loop check.
 #: jacobi-zero-start: jacobi, with every input 0 in the first step (fmpy simulate_ssp).
 STEPPINGS = tuple(STRATEGIES)
 
@@ -134,7 +134,8 @@ class Master:
         try:
             itfs = interfaces_of(self.net, fmu_dir=self.opts.fmu_dir, cache=cache,
                                  backend=self.opts.backend)
-            self.sched = plan(self.net, itfs, self.opts.algebraic_loops)
+            self.sched = plan(self.net, itfs, self.opts.algebraic_loops,
+                              delayed=self.opts.stepping == "jacobi")
             for u in self.sched.unconnected:
                 log.debug("input %s is not connected: it keeps its start value", u)
             base = getattr(self.net, "base", None)
@@ -227,6 +228,7 @@ class Master:
             for u in order:
                 u.exit_initialization()
             steps = [(u.stepper(), u) for u in order]
+            at = calls.grid(t0, h) if calls.grid is not None else None
             timeout = opts.step_timeout
             now = values.now
             read, advance = calls.read_first, calls.advance_first
@@ -234,7 +236,7 @@ class Master:
             # the hot loop: a status above 1 (Status.WARNING) is a failure, which the
             # unit turns into its error naming the call, the instance and the time
             for k in range(n + 1):
-                t = t0 + k * h
+                t = t0 + k * h if at is None else at(k)
                 now[0] = t
                 for fn, u, what in read:
                     status = fn()
@@ -256,7 +258,7 @@ class Master:
                     status = fn()
                     if status > 1:
                         u.fail(what, status, t)
-                dt = (t0 + (k + 1) * h) - t
+                dt = (t0 + (k + 1) * h if at is None else at(k + 1)) - t
                 stop.stepping = True
                 if timeout is None:
                     for step, u in steps:

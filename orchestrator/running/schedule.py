@@ -215,8 +215,11 @@ def _parameters(net: Network, interfaces: Dict[str, Interface]):
 
 
 def plan(net: Network, interfaces: Dict[str, Interface],
-         algebraic_loops: str = "refuse") -> Schedule:
-    """Check names, types and causality; order the variables (see the module)."""
+         algebraic_loops: str = "refuse", delayed: bool = False) -> Schedule:
+    """Check names, types and causality; order the variables (see the module).
+    ``delayed``: every unit steps on the values of the last exchange (Jacobi, as
+    libcosim steps), so a loop of variables is no algebraic loop: it is planned (for
+    ``info``), neither refused nor iterated."""
     net.check_structure()
     typed = _parameters(net, interfaces)
     sources = _check_wires(net, interfaces)
@@ -300,12 +303,11 @@ def plan(net: Network, interfaces: Dict[str, Interface],
             level[v] = lv
         if len(comp) > 1 or comp[0] in succ[comp[0]]:
             loops_found.append((comp, _cycle_text(comp, succ, keys)))
-    for _, wires in loops_found:
+    for comp, wires in loops_found:
+        if delayed:
+            continue
         if algebraic_loops != "iterate":
-            raise NetworkError(
-                f"algebraic loop: {wires}. Each output on it depends on its unit's input "
-                "at the same time point; break the loop (a block with a delay) or pass "
-                "--algebraic-loops iterate for fixed-point iteration of these variables")
+            raise NetworkError(_loop_refusal(comp, wires, keys, interfaces))
         log.info("algebraic loop %s: solved by fixed-point iteration", wires)
 
     in_loop = {v: k for k, (comp, _) in enumerate(loops_found) for v in comp}
@@ -353,6 +355,26 @@ def plan(net: Network, interfaces: Dict[str, Interface],
                   for c in net.connections if c.transformed}
     return Schedule(names, interfaces, columns, string_columns, sources, phases, late,
                     unconnected, typed, loops, transforms, tables)
+
+
+def _loop_refusal(comp: List[int], wires: str, keys, interfaces) -> str:
+    """Why a loop is refused, and the ways out. Where its units declare no output
+    dependencies (FMI: then every output depends on every input), the loop may be
+    only assumed: libcosim steps such a system with one step of delay."""
+    units = list(dict.fromkeys(keys[v][1] for v in comp))
+    assumed = [u for u in units if interfaces[u].assumed
+               and any(keys[v][1] == u and (keys[v][0] == "u" or keys[v][2] in
+                                            interfaces[u].assumed) for v in comp)]
+    if assumed:
+        return (f"algebraic loop: {wires}. {', '.join(assumed)} "
+                f"{'declares' if len(assumed) == 1 else 'declare'} no output dependencies, "
+                "so by FMI every output depends on every input at the same time point; "
+                "pass --stepping jacobi (every unit steps on the values of the last "
+                "exchange, as libcosim does) or --algebraic-loops iterate (fixed-point "
+                "iteration of these variables)")
+    return (f"algebraic loop: {wires}. Each output on it depends on its unit's input "
+            "at the same time point; break the loop (a block with a delay) or pass "
+            "--algebraic-loops iterate for fixed-point iteration of these variables")
 
 
 def _tables(net: Network, interfaces: Dict[str, Interface], sources):

@@ -6,8 +6,9 @@ argument and returns an FMI status, so the master's loop is the same for all:
 * ``ZeroDelay`` (the product): at ``t_k`` the phases of the schedule in order, so an
   output that reflects an input sees the value of the same ``t_k``; the remaining
   inputs are set before the step.
-* ``Jacobi``: every unit steps first and the values are transferred afterwards, as
-  libcosim does (one step of delay per feed-through hop).
+* ``Jacobi``: every unit steps on the values of the last exchange and the values
+  are transferred afterwards, as libcosim's fixed-step algorithm does, its
+  initialization included (one step of delay per wire, so no algebraic loop).
 * ``JacobiZeroStart``: Jacobi with every input 0 in the first step, as fmpy's
   ``simulate_ssp`` does.
 
@@ -27,7 +28,7 @@ from __future__ import annotations
 import ctypes
 import operator
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -61,6 +62,8 @@ class Calls:
     advance_first: List[Planned]          # before the first step
     advance: List[Planned]                # before every other step
     per_step: int = 0                     # calls per step, the steps included
+    #: the time grid: ``grid(t_0, h)`` gives t_k of k (t_0 + k h when None)
+    grid: Optional[Callable[[float, float], Callable[[int], float]]] = None
 
 
 def _group(names: Sequence[str], table) -> Dict[str, List[str]]:
@@ -267,7 +270,7 @@ class Values:
         step = writes(True)
         return Calls(writes(False) + calls.init, calls.read_first, calls.read,
                      calls.advance_first + step, calls.advance + writes(True),
-                     calls.per_step + len(step))
+                     calls.per_step + len(step), calls.grid)
 
     # -- a schedule's visits -----------------------------------------------------------
     def visit(self, unit: Unit, v: Visit) -> List[Planned]:
@@ -323,24 +326,64 @@ class ZeroDelay:
 
 
 class Jacobi:
+    """libcosim's fixed-step algorithm (``fixed_step_algorithm``): in initialization
+    mode every unit's outputs are read, then, as many times as there are units,
+    every unit's inputs are set from the last exchange and its outputs read (N
+    iterations, which carry an initial value along a chain of N units); the inputs
+    are set once more and initialization ends. The row at ``t_0`` is the outputs read
+    after it. At each step every unit is set from the last exchange, steps and is
+    read, and then the values move: no unit sees another's output of the same time
+    point, so there is no algebraic loop to refuse. The calls are listed by kind
+    (every set, every step, every read): each unit gets its own calls in libcosim's
+    order, and no unit reads what another wrote in the same exchange."""
+
     name = "jacobi"
     zero_start = False
 
     def bind(self, sched: Schedule, values: Values, units) -> Calls:
-        read = [c for n in sched.names for c in values.reads(units[n], list(
-            units[n].interface.outputs))]
-        advance = [c for n in sched.names
-                   for c in values.writes(units[n], sched.connected_inputs(n))]
-        first = ([c for n in sched.names
-                  for c in values.writes(units[n], sched.connected_inputs(n), zero=True)]
-                 if self.zero_start else advance)
-        # y at t_0 is the initialization's: nothing to read before the first row
-        return values.with_tables(Calls(values.zero_delay(units), [], read, first, advance,
-                                        len(read) + len(advance) + len(sched.names)),
+        def reads():
+            return [c for n in sched.names
+                    for c in values.reads(units[n], list(units[n].interface.outputs))]
+
+        def writes(zero=False):
+            return [c for n in sched.names
+                    for c in values.writes(units[n], sched.connected_inputs(n), zero=zero)]
+        read, advance = reads(), writes()
+        if self.zero_start:
+            # fmpy's simulate_ssp: the initialization's values by the schedule, no
+            # row read after it, every input 0 in the first step
+            init, read_first, first = values.zero_delay(units), [], writes(zero=True)
+        else:
+            init = reads()
+            for _ in range(len(sched.names) - 1):
+                init += writes() + reads()
+            init += writes()
+            read_first, first = reads(), advance
+        return values.with_tables(Calls(init, read_first, read, first, advance,
+                                        len(read) + len(advance) + len(sched.names),
+                                        None if self.zero_start else nanosecond_grid),
                                   units)
 
 
+def nanosecond_grid(t0: float, h: float) -> Callable[[int], float]:
+    """libcosim's time points: start and step truncated to whole nanoseconds
+    (``cosim::to_duration``), ``t_k`` their integer sum in seconds
+    (``to_double_time_point``: the count divided by 1e9), so that every step's
+    ``t_k`` and ``t_k+1 - t_k`` are the very doubles libcosim gives its units."""
+    start, step = int(t0 * 1e9), int(h * 1e9)
+    if step <= 0:
+        raise SimulationError(f"step {h!r} s is less than a nanosecond, libcosim's "
+                              "time resolution (--stepping jacobi)")
+
+    def at(k: int) -> float:
+        return (start + k * step) / 1e9
+    return at
+
+
 class JacobiZeroStart(Jacobi):
+    """Jacobi as fmpy's ``simulate_ssp`` steps it: the initialization's values by the
+    schedule, every input 0 in the first step."""
+
     name = "jacobi-zero-start"
     zero_start = True
 
