@@ -56,14 +56,15 @@ def test_libcosim_writes_a_run_folder_like_run(wedge_ssp, tmp_path):
     assert rows[0, 0] == 0.0 and rows[-1, 0] == pytest.approx(STOP)
     assert (out / "formation.json").is_file()
 
-    # the same numbers as our master stepping the way libcosim does, on rows 1..N
+    # the same numbers as our master stepping the way libcosim does, every row
     from orchestrator.cli import main
     ours = tmp_path / "ours"
     assert main(["run", str(wedge_ssp), "--stepping", "jacobi", "--out", str(ours),
                  "--quiet", "--record", "all"]) == 0
     ocols, orows = read_csv(ours / "results.csv")
     for c in ("j.x", "j_ctrl.v", "l_ctrl.e_L"):
-        assert np.max(np.abs(rows[1:, cols.index(c)] - orows[1:, ocols.index(c)])) < 1e-9
+        a, b = rows[:, cols.index(c)], orows[:, ocols.index(c)]
+        assert np.all(np.abs(a - b) <= 1e-12 * np.maximum(np.abs(a), np.abs(b))), c
 
     from orchestrator.analysis.plots import plot_run
     assert [p.name for p in plot_run(out)] == ["formation.png", "errors.png", "velocities.png"]
