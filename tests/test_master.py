@@ -141,8 +141,9 @@ def test_at_a_coarse_step_zero_delay_holds_the_formation_where_jacobi_diverges()
     net.experiment.step = 0.05
     ours = simulate(net, backend="inprocess")
     assert max(np.abs(ours.column(f"{f}_ctrl.e_L")).max() for f in "jkl") < 0.35
+    # (at 5.8 s, where libcosim's own run of it passes the bound too)
     with pytest.raises(SimulationError, match=r"^l_ctrl\.e_L = .* past its bound 10 at "
-                                              r"t = 6\.7 s .* the follower has diverged"):
+                                              r"t = 5\.8 s .* the follower has diverged"):
         simulate(net, backend="inprocess", stepping="jacobi")
 
 

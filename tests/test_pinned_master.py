@@ -168,7 +168,8 @@ def test_jacobi_gives_the_follower_the_clock_of_the_step_before(blocks):
     assert r.column("f.e_L")[0] == 0.0                   # the initialization's values
     np.testing.assert_array_equal(r.column("f.e_L")[1:], t[:-1])
     z = simulate(clock_net(blocks), backend="inprocess", stepping="jacobi-zero-start")
-    np.testing.assert_array_equal(z.column("f.e_L"), r.column("f.e_L"))
+    # to rounding: jacobi's time points are libcosim's (whole nanoseconds over 1e9)
+    np.testing.assert_allclose(z.column("f.e_L"), r.column("f.e_L"), rtol=1e-15, atol=0)
     # per step: zero delay reads c, sets f, reads f, steps both; Jacobi reads both,
     # sets f, steps both
     d = simulate(clock_net(blocks), backend="inprocess")
