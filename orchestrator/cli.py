@@ -233,6 +233,8 @@ def cmd_run(args) -> int:
               f"{out / s['results']}", file=sys.stderr)
         raise error
     print(f"{net.name}: {result.steps} steps in {result.wall_s:.2f} s ({args.backend}) -> {out}")
+    if result.reason:                    # a unit asked to end the simulation early
+        print(f"  ended: {result.reason}")
     for flag in s.get("flags", []):
         print(f"  flagged: {flag}")
     if "metrics_missing" in s:

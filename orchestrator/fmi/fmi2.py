@@ -18,10 +18,11 @@ from typing import Dict, Optional, Sequence
 
 import numpy as np
 
+from ..errors import fmt_time
 from .fmu import FmuUnit
-from .model import Variable
+from .model import Status, Variable
 from .native import fmi2_callbacks
-from .unit import Call
+from .unit import Call, FmiCallError, UnitTerminated
 
 __all__ = ["Fmi2Unit", "CTYPES"]
 
@@ -87,3 +88,46 @@ class Fmi2Unit(FmuUnit):
         if call == Call.DO_STEP:
             return "fmi2DoStep"
         return f"fmi2{call.verb.capitalize()}{call.kind}"
+
+    def fail(self, call: Call, status: int, t: float) -> None:
+        """As FMI 2.0 means the statuses of ``fmi2DoStep``: ``fmi2Discard`` with
+        ``fmi2Terminated`` true ends the simulation at ``fmi2LastSuccessfulTime``
+        (``UnitTerminated``, as fmpy's ``simulate_fmu`` ends it); ``fmi2Discard``
+        without it is a step the FMU could not complete, which this master cannot
+        retry; ``fmi2Pending`` answers an asynchronous step it never asks for."""
+        if call == Call.DO_STEP and status == Status.DISCARD:
+            last = self._terminated_at(t)
+            if last is not None:
+                raise UnitTerminated(
+                    f"{self._where()} asked to end the simulation at t = {fmt_time(last)} s "
+                    f"(fmi2DoStep from t = {fmt_time(t)} s returned discard with "
+                    "fmi2Terminated); the run ends there", last)
+            reason = self._messages.last_problem(self.name)
+            raise FmiCallError(
+                f"{self._where()}: fmi2DoStep returned discard at t = {fmt_time(t)} s "
+                "without fmi2Terminated: the FMU could not complete the step, and this "
+                "master does not retry steps (try a smaller --step)"
+                + (f": {reason}" if reason else ""), fatal=False)
+        if call == Call.DO_STEP and status == Status.PENDING:
+            raise FmiCallError(
+                f"{self._where()}: fmi2DoStep returned pending at t = {fmt_time(t)} s: an "
+                "asynchronous step, which this master never asks for (FMI 2.0 allows "
+                "pending only where the master can wait for fmi2StepFinished); the FMU "
+                "is not usable here", fatal=False)
+        super().fail(call, status, t)
+
+    def _terminated_at(self, t: float) -> Optional[float]:
+        """``fmi2LastSuccessfulTime`` when ``fmi2Terminated`` is true, else None."""
+        from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+        flag, last = ctypes.c_int(0), ctypes.c_double(t)
+        try:
+            status = self.library.fn("fmi2GetBooleanStatus")(
+                self._comp, fmi2Terminated, ctypes.byref(flag))
+            if status > Status.WARNING or not flag.value:
+                return None
+            if self.library.fn("fmi2GetRealStatus")(
+                    self._comp, fmi2LastSuccessfulTime, ctypes.byref(last)) > Status.WARNING:
+                last.value = t
+        except (AttributeError, OSError):       # no such function in the library
+            return None
+        return last.value

@@ -39,7 +39,7 @@ import numpy as np
 from ..errors import SimulationError
 from .model import Interface, Variable
 
-__all__ = ["Unit", "Call", "FmiCallError", "StatusCall", "StepCall"]
+__all__ = ["Unit", "Call", "FmiCallError", "UnitTerminated", "StatusCall", "StepCall"]
 
 #: a call of the loop: no argument, returns the status (``Status``)
 StatusCall = Callable[[], int]
@@ -55,6 +55,17 @@ class FmiCallError(SimulationError):
     def __init__(self, message: str, fatal: bool) -> None:
         super().__init__(message)
         self.fatal = fatal
+
+
+class UnitTerminated(SimulationError):
+    """A unit asked to end the simulation (FMI 2.0: ``fmi2DoStep`` returned
+    ``fmi2Discard`` and ``fmi2Terminated`` is true; FMI 3.0: ``terminateSimulation``):
+    the run ends there, as a run that reached its stop time. ``last`` [s] is the time
+    the unit reached (``fmi2LastSuccessfulTime``), where the last row is read."""
+
+    def __init__(self, message: str, last: float) -> None:
+        super().__init__(message)
+        self.last = last
 
 
 @dataclass(frozen=True)

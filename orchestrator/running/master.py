@@ -26,7 +26,7 @@ from ..errors import (NetworkError, OrchestratorError, RunInterrupted, Simulatio
 from ..fmi.cache import FmuCache
 from ..fmi.factory import make_unit
 from ..fmi.resolve import interface_of
-from ..fmi.unit import Call, Unit
+from ..fmi.unit import Call, Unit, UnitTerminated
 from ..fmi.model import Interface
 from ..networks.network import Network, annotation_kind
 from .observers import (CHUNK_ROWS, Bound, FiniteCheck, Limits, MemoryRecorder, Observer,
@@ -195,7 +195,7 @@ class Master:
         net, opts, s, units = self.net, self.opts, self.sched, self.units
         exp = net.experiment
         t0, h, n = exp.start, exp.step, self.n_steps
-        values = Values(s)
+        self.values = values = Values(s)
         y, strings = values.y, values.strings
         self.observers = self._observers()
         self.recorded = 0
@@ -232,7 +232,7 @@ class Master:
             timeout = opts.step_timeout
             now = values.now
             read, advance = calls.read_first, calls.advance_first
-            loop_started = time.perf_counter()
+            self._loop_started = loop_started = time.perf_counter()
             # the hot loop: a status above 1 (Status.WARNING) is a failure, which the
             # unit turns into its error naming the call, the instance and the time
             for k in range(n + 1):
@@ -284,6 +284,15 @@ class Master:
             self._flush(buf, j)
             j = 0
             result.loop_s = time.perf_counter() - loop_started
+        except UnitTerminated as end:
+            # a unit asked to end the simulation: the run ends there, as at its stop
+            # time, with a last row at the time the unit reached
+            try:
+                self._last_row(end, calls.read, buf, j)
+            except BaseException as exc:  # noqa: BLE001 - every failure ends in one place
+                if not isinstance(exc, (Exception, KeyboardInterrupt)):
+                    raise
+                raise self._failed(exc, buf, j, end.last) from None
         except BaseException as exc:  # noqa: BLE001 - every failure ends in one place
             if not isinstance(exc, (Exception, KeyboardInterrupt)):
                 raise
@@ -297,6 +306,20 @@ class Master:
         if opts.progress is not None:
             opts.progress(n, n)
         return result
+
+    def _last_row(self, end: UnitTerminated, read, buf, j: int) -> None:
+        """The row at ``end.last`` (every unit's outputs read after the step, as fmpy's
+        ``simulate_fmu`` samples the FMU that ended), then the rows to the observers;
+        the reason is the run's."""
+        log.info("%s", end)
+        self.values.now[0] = end.last
+        self._do(read, end.last)
+        buf[j, 0] = end.last
+        buf[j, 1:] = self.values.y
+        j += 1
+        self.result.reason = str(end)
+        self._flush(buf, j)
+        self.result.loop_s = time.perf_counter() - self._loop_started
 
     def _do(self, calls, t) -> None:
         for fn, u, what in calls:
