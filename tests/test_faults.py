@@ -37,7 +37,8 @@ CASES = {
     # mode: (call named in the message, rows kept, instance that may not be freed)
     "exception": (1, "fmi2DoStep returned fatal at t = 0.5 s: RuntimeError: injected "
                      "exception at t = 0.5 s", 6, "bad"),
-    "discard": (2, "fmi2DoStep returned discard at t = 0.5 s", 6, None),
+    # mode 2 (a discarded step) is no fault: pythonfmu answers it with fmi2Terminated,
+    # which ends the run there (tests/test_fmi_statuses.py)
     "nan": (3, "bad.y is nan at t = 0.5 s", 6, None),
     "inf": (4, "bad.y is inf at t = 0.5 s", 6, None),
 }

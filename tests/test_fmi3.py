@@ -520,8 +520,10 @@ class Stopper3(Fmi3Slave):
 '''
 
 
-def test_an_fmi3_step_that_asks_to_terminate_stops_the_run_in_one_line(tmp_path, capsys):
+def test_an_fmi3_step_that_asks_to_terminate_ends_the_run_there_as_fmpy_ends_it(
+        tmp_path, capsys):
     from fmus.build import build_script
+    from orchestrator.files.csv import read_csv
     (tmp_path / "stopper3.py").write_text(STOPPER3)
     fmu = build_script(tmp_path / "stopper3.py", tmp_path / "Stopper3.fmu", fmi=3)
     net = Network(name="stop3")
@@ -529,8 +531,15 @@ def test_an_fmi3_step_that_asks_to_terminate_stops_the_run_in_one_line(tmp_path,
     net.add("s", str(fmu), t_stop=0.3)
     path = tmp_path / "stop3.toml"
     save_toml(net, path)
-    code, _, err = run_cli(capsys, "run", path, "--out", tmp_path / "out", "--quiet")
-    assert code == 1
-    line = ("instance 's' (Stopper3.fmu): fmi3DoStep at t = 0.3 s: it asked to terminate "
-            "the simulation (terminateSimulation = true)")
-    assert line in err and "kept 4 rows" in err, err
+    code, out, err = run_cli(capsys, "run", path, "--out", tmp_path / "out")
+    assert code == 0, err
+    line = ("instance 's' (Stopper3.fmu) asked to end the simulation at t = 0.4 s "
+            "(fmi3DoStep from t = 0.3 s set terminateSimulation); the run ends there")
+    assert f"  ended: {line}\n" in out
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["status"] == "ok" and s["reason"] == line and s["rows"] == 5
+    cols, rows = read_csv(tmp_path / "out" / "results.csv")
+    theirs = simulate_fmu(str(fmu), start_time=0.0, stop_time=1.0, step_size=0.1,
+                          output_interval=0.1, start_values={"t_stop": 0.3}, output=["y"])
+    assert np.array_equal(rows[:, 0], theirs["time"])
+    assert np.array_equal(rows[1:, cols.index("s.y")], theirs["y"][1:])

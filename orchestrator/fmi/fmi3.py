@@ -28,7 +28,7 @@ from .cache import FmuCache
 from .fmu import FmuUnit
 from .model import Status, Variable
 from .native import fmi3_log_callback
-from .unit import Call, FmiCallError
+from .unit import Call, FmiCallError, UnitTerminated
 
 __all__ = ["Fmi3Unit"]
 
@@ -60,6 +60,7 @@ class Fmi3Unit(FmuUnit):
         #: the master's (verb, kind) -> the FMI 3.0 calls of its newest reader or writer
         self._names: Dict[Tuple[str, str], str] = {}
         self._step_problem = ""
+        self._ended: Optional[Tuple[float, float]] = None    # (from t, reached t)
         # the tolerance of the FMU's DefaultExperiment, when it gives one
         de = cache.model_description(path).defaultExperiment
         self._tolerance = _number(de.tolerance) if de is not None else None
@@ -153,10 +154,13 @@ class Fmi3Unit(FmuUnit):
 
         def step(t, h, flag=1):
             status = fn(comp, t, h, flag, r_event, r_terminate, r_early, r_last)
-            if status <= 1 and (event.value or terminate.value or early.value):
+            if status <= Status.DISCARD and terminate.value:
+                # FMI 3.0: the simulation ends; the step reached t + h, or where it
+                # returned early (fmpy's simulate_fmu samples there and stops)
+                self._ended = (t, last.value if early.value else t + h)
+                return Status.DISCARD
+            if status <= 1 and (event.value or early.value):
                 self._step_problem = (
-                    "it asked to terminate the simulation (terminateSimulation = true)"
-                    if terminate.value else
                     "it asked for event mode (eventHandlingNeeded = true), which this "
                     "master does not provide" if event.value else
                     f"it returned early at t = {fmt_time(last.value)} s, which this master "
@@ -172,6 +176,12 @@ class Fmi3Unit(FmuUnit):
                                f"fmi3{call.verb.capitalize()}{call.kind}")
 
     def fail(self, call: Call, status: int, t: float) -> None:
+        if call == Call.DO_STEP and self._ended is not None:
+            (start, last), self._ended = self._ended, None
+            raise UnitTerminated(
+                f"{self._where()} asked to end the simulation at t = {fmt_time(last)} s "
+                f"(fmi3DoStep from t = {fmt_time(start)} s set terminateSimulation); the "
+                "run ends there", last)
         if call == Call.DO_STEP and self._step_problem:
             problem, self._step_problem = self._step_problem, ""
             raise FmiCallError(f"{self._where()}: fmi3DoStep at t = {fmt_time(t)} s: "

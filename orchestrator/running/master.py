@@ -288,7 +288,7 @@ class Master:
             # a unit asked to end the simulation: the run ends there, as at its stop
             # time, with a last row at the time the unit reached
             try:
-                self._last_row(end, calls.read, buf, j)
+                self._last_row(end, calls.read, buf, j, t)
             except BaseException as exc:  # noqa: BLE001 - every failure ends in one place
                 if not isinstance(exc, (Exception, KeyboardInterrupt)):
                     raise
@@ -307,16 +307,19 @@ class Master:
             opts.progress(n, n)
         return result
 
-    def _last_row(self, end: UnitTerminated, read, buf, j: int) -> None:
-        """The row at ``end.last`` (every unit's outputs read after the step, as fmpy's
-        ``simulate_fmu`` samples the FMU that ended), then the rows to the observers;
-        the reason is the run's."""
+    def _last_row(self, end: UnitTerminated, read, buf, j: int, t: float) -> None:
+        """The row at ``end.last`` (every unit's outputs read after the step from
+        ``t``, as fmpy's ``simulate_fmu`` samples the FMU that ended), then the rows to
+        the observers; the reason is the run's."""
         log.info("%s", end)
-        self.values.now[0] = end.last
-        self._do(read, end.last)
-        buf[j, 0] = end.last
-        buf[j, 1:] = self.values.y
-        j += 1
+        if end.last > t:
+            # (a unit that ended where it started adds no row: fmpy's simulate_fmu
+            # samples that time twice)
+            self.values.now[0] = end.last
+            self._do(read, end.last)
+            buf[j, 0] = end.last
+            buf[j, 1:] = self.values.y
+            j += 1
         self.result.reason = str(end)
         self._flush(buf, j)
         self.result.loop_s = time.perf_counter() - self._loop_started

@@ -1,0 +1,93 @@
+"""FMI statuses of ``fmi2DoStep`` as FMI 2.0 means them: ``fmi2Discard`` with
+``fmi2Terminated`` ends the run where the FMU says (the Reference FMU ``Stair``, as
+fmpy's ``simulate_fmu`` ends it), ``fmi2Discard`` without it is a step this master
+cannot retry, ``fmi2Pending`` an asynchronous step it never asks for: each one line."""
+import json
+
+import numpy as np
+import pytest
+
+from conftest import run_cli, wrap_units
+from orchestrator.files.csv import read_csv
+from reference_fmus import reference_fmu
+
+STOP, STEP = 10.0, 0.2
+
+
+@pytest.fixture(scope="module")
+def stair(tmp_path_factory):
+    return reference_fmu("Stair", tmp_path_factory.mktemp("stair"))
+
+
+def test_stair_ends_where_fmpy_ends_it_with_every_row_equal_and_exit_0(stair, tmp_path,
+                                                                       capsys):
+    from fmpy import simulate_fmu
+    out = tmp_path / "out"
+    code, stdout, err = run_cli(capsys, "run", stair, "--stop", STOP, "--step", STEP,
+                                "--out", out)
+    assert code == 0, err
+    line = ("instance 'Stair' (Stair.fmu) asked to end the simulation at t = 9.0 s "
+            "(fmi2DoStep from t = 8.8 s returned discard with fmi2Terminated); the run "
+            "ends there")
+    assert stdout.count(line) == 1 and err == ""
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "ok" and s["reason"] == line and s["rows"] == 46
+    cols, rows = read_csv(out / "results.csv")
+    theirs = simulate_fmu(str(stair), stop_time=STOP, step_size=STEP, output_interval=STEP)
+    assert np.array_equal(rows[:, 0], theirs["time"])            # 0 .. 8.8, then 9.0
+    assert np.array_equal(rows[:, cols.index("Stair.counter")], theirs["counter"])
+
+
+def test_a_pythonfmu_step_that_returns_false_ends_the_run_as_fmpy_ends_it(
+        capsys, tmp_path, faulty_fmu, fmu_paths):
+    """pythonfmu answers a discarded step (``do_step`` returned False) with
+    fmi2Terminated: the simulation ends there, rows kept, as in fmpy (which samples
+    that time twice; the second, equal row is not added)."""
+    from fmpy import simulate_fmu
+    from test_faults import faulty_network
+    net = faulty_network(tmp_path, faulty_fmu, 2)        # mode 2: the step discards
+    code, stdout, err = run_cli(capsys, "run", net, "--out", tmp_path / "out")
+    assert code == 0, err
+    assert ("  ended: instance 'bad' (Faulty.fmu) asked to end the simulation at t = "
+            "0.5 s (fmi2DoStep from t = 0.5 s returned discard with fmi2Terminated)") in stdout
+    cols, rows = read_csv(tmp_path / "out" / "results.csv")
+    theirs = simulate_fmu(str(faulty_fmu), stop_time=1.0, step_size=0.1,
+                          output_interval=0.1, start_values={"mode": 2.0, "t_fault": 0.5})
+    assert np.array_equal(rows[:, 0], theirs["time"][:-1])
+
+
+def with_step_status(monkeypatch, status, from_t):
+    """Every unit's real step, then ``status`` from ``from_t`` on."""
+    def change(unit):
+        stepper = unit.stepper
+
+        def make():
+            step = stepper()
+
+            def call(t, h, flag):
+                real = step(t, h, flag)
+                return status if t >= from_t - 1e-9 else real
+            return call
+        unit.stepper = make
+    wrap_units(monkeypatch, change)
+
+
+def test_a_discard_without_terminated_is_one_line_naming_instance_and_time(
+        stair, tmp_path, capsys, monkeypatch):
+    with_step_status(monkeypatch, 2, 1.0)                # Stair is not terminated at 1 s
+    code, _, err = run_cli(capsys, "run", stair, "--stop", STOP, "--step", STEP,
+                           "--out", tmp_path / "out", "--quiet")
+    assert code == 1
+    assert ("formation-cosim: error: instance 'Stair' (Stair.fmu): fmi2DoStep returned "
+            "discard at t = 1.0 s without fmi2Terminated: the FMU could not complete the "
+            "step, and this master does not retry steps (try a smaller --step)\n") in err, err
+
+
+def test_a_pending_step_is_refused_in_one_line(stair, tmp_path, capsys, monkeypatch):
+    with_step_status(monkeypatch, 5, 1.0)                # fmi2Pending from t = 1 s
+    code, _, err = run_cli(capsys, "run", stair, "--stop", STOP, "--step", STEP,
+                           "--out", tmp_path / "out", "--quiet")
+    assert code == 1
+    assert ("formation-cosim: error: instance 'Stair' (Stair.fmu): fmi2DoStep returned "
+            "pending at t = 1.0 s: an asynchronous step, which this master never asks "
+            "for") in err, err
