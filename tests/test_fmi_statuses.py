@@ -19,12 +19,13 @@ def stair(tmp_path_factory):
     return reference_fmu("Stair", tmp_path_factory.mktemp("stair"))
 
 
+@pytest.mark.parametrize("isolate", [(), ("--isolate",)], ids=["in-process", "isolated"])
 def test_stair_ends_where_fmpy_ends_it_with_every_row_equal_and_exit_0(stair, tmp_path,
-                                                                       capsys):
+                                                                       capsys, isolate):
     from fmpy import simulate_fmu
     out = tmp_path / "out"
     code, stdout, err = run_cli(capsys, "run", stair, "--stop", STOP, "--step", STEP,
-                                "--out", out)
+                                "--out", out, "--quiet", *isolate)
     assert code == 0, err
     line = ("instance 'Stair' (Stair.fmu) asked to end the simulation at t = 9.0 s "
             "(fmi2DoStep from t = 8.8 s returned discard with fmi2Terminated); the run "

@@ -33,7 +33,7 @@ from .cache import FmuCache
 from .check import is_fmi3
 from .fmi2 import CTYPES
 from .model import Status
-from .unit import Call, FmiCallError, Unit
+from .unit import Call, FmiCallError, Unit, UnitTerminated
 from .versions import fmu_unit
 
 __all__ = ["IsolatedUnit", "START_TIMEOUT_S"]
@@ -101,6 +101,8 @@ def _serve(conn, name: str, path: str, shown: str) -> None:
 
 
 def _error(exc: Exception):
+    if isinstance(exc, UnitTerminated):       # no failure: the time it reached goes back
+        return ("error", "terminated", str(exc), exc.last)
     kind = ("fmi" if isinstance(exc, FmiCallError) else
             "network" if isinstance(exc, NetworkError) else "other")
     message = str(exc) if isinstance(exc, OrchestratorError) else (
@@ -156,6 +158,8 @@ class IsolatedUnit(Unit):
         if reply[0] == "ok":
             return reply[1]
         _, kind, message, fatal = reply
+        if kind == "terminated":
+            raise UnitTerminated(message, fatal)
         if kind == "network":
             raise NetworkError(message)
         if kind == "fmi":
