@@ -495,7 +495,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "row (48 MB for the 160 s wedge). The metrics see every "
                         "row either way")
     r.add_argument("--output-variables", nargs="+", metavar="PATTERN",
-                   help="record exactly the outputs matching these globs, e.g. "
+                   help="record exactly these outputs: an output's own name, brackets "
+                        "and all ('KnuckleBoomCrane.p_Crane.f[1]'), else a glob, e.g. "
                         "'*_ctrl.e_L' 'i.*', at every row (instead of --record; the "
                         "metrics still see every row of the columns they need)")
     r.add_argument("--output-interval", type=int, default=None, metavar="N",
@@ -526,7 +527,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by run or paper "
                    "(it holds results.csv, .parquet or .npz)")
     g.add_argument("variables", nargs="*", metavar="VARIABLE",
-                   help="columns to draw against time, INSTANCE.VARIABLE or a glob")
+                   help="columns to draw against time: a column's own name "
+                        "(INSTANCE.VARIABLE, brackets and all), else a glob")
     g.add_argument("--format", choices=["png", "svg", "pdf"], default="png",
                    help="image format (default png)")
     g.add_argument("--out", type=Path, default=None,

@@ -93,3 +93,44 @@ def test_a_loop_of_c_fmus_with_direct_feed_through_steps_with_jacobi_equal_to_li
     r = simulate(net, stepping="jacobi")
     assert_equal_rows((["time"] + r.columns, r.rows), theirs)
     assert r.rows[-1, 1 + r.columns.index("A.y_ft")] != r.rows[0, 1 + r.columns.index("A.y_ft")]
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    """A short run of the demo, whose every column name has brackets."""
+    from orchestrator.cli import main
+    out = tmp_path_factory.mktemp("demo") / "run"
+    assert main(["run", str(DEMO), "--stepping", "jacobi", "--stop", "0.01", "--out",
+                 str(out), "--quiet"]) == 0
+    return out
+
+
+def test_a_run_of_the_demo_plots_with_no_arguments(demo_run, capsys):
+    code, out, err = run_cli(capsys, "plot", demo_run)
+    assert code == 0, err
+    assert out.strip().endswith("variables.png")
+
+
+def test_a_bracketed_name_is_that_variable_wherever_a_user_names_one(demo_run, tmp_path,
+                                                                     capsys):
+    from orchestrator.running.recorder import select_columns
+    from orchestrator.analysis.plots import load_run
+    cols = list(load_run(demo_run).columns)
+    assert select_columns(cols, ["CraneController.p_Crane.e[1]"]) == [
+        "CraneController.p_Crane.e[1]"]
+    # a name that is no column stays a glob: [23] is one character of 2 and 3
+    assert select_columns(cols, ["CraneController.p_Crane.e?[23]?"]) == [
+        "CraneController.p_Crane.e[2]", "CraneController.p_Crane.e[3]"]
+    out = tmp_path / "one"
+    code, _, err = run_cli(capsys, "run", DEMO, "--stepping", "jacobi", "--stop", "0.01",
+                           "--out", out, "--quiet", "--output-variables",
+                           "CraneController.p_Crane.e[1]")
+    assert code == 0, err
+    assert read_csv(out / "results.csv")[0] == ["time", "CraneController.p_Crane.e[1]"]
+    code, _, err = run_cli(capsys, "plot", demo_run, "KnuckleBoomCrane.p_Crane.f[1]",
+                           "--out", tmp_path / "fig")
+    assert code == 0, err
+    code, _, err = run_cli(capsys, "run", DEMO, "--stepping", "jacobi", "--stop", "0.01",
+                           "--out", tmp_path / "lim", "--quiet", "--limit",
+                           "CraneController.p_Crane.e[2]=1")
+    assert code == 1 and "--limit CraneController.p_Crane.e[2]=1: CraneController." in err

@@ -23,7 +23,6 @@ says that it cannot show switching faster than its rows.
 """
 from __future__ import annotations
 
-import fnmatch
 import json
 import math
 import re
@@ -44,6 +43,7 @@ from ..errors import OrchestratorError  # noqa: E402
 from ..formation.metrics import T_SETTLE  # noqa: E402
 from ..formation.reader import ZOOM_WIDTH, thinning, thinning_note, zoom_start  # noqa: E402
 from ..formation.roles import formation_info, formation_of  # noqa: E402
+from ..running.recorder import names_matching  # noqa: E402
 
 __all__ = ["RunData", "load_run", "formation_info", "formation_json", "write_formation", "robot_colors",
            "controller_colors", "draw_formation", "glyph", "formation_figure",
@@ -593,12 +593,13 @@ def _at(run: RunData, signal: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def variables_figure(run: RunData, patterns: Sequence[str], path: Path,
                      title: str = "", max_panels: int = 24) -> Path:
-    """The columns matching ``patterns`` (globs: ``*_ctrl.e_L``) against time, one panel
-    per pattern (several matches share a panel, each in its own colour)."""
+    """The columns ``patterns`` name (``names_matching``: an exact name, brackets and
+    all, else a glob such as ``*_ctrl.e_L``) against time, one panel per pattern
+    (several matches share a panel, each in its own colour)."""
     names = [c for c in run.columns if c != "time"]
     groups = []
     for p in patterns:
-        hits = [c for c in names if fnmatch.fnmatchcase(c, p)]
+        hits = names_matching(names, p)
         if not hits:
             raise OrchestratorError(f"plot: no column matches {p!r}; the columns are "
                                     f"{', '.join(names[:12])}{' ...' if len(names) > 12 else ''}"

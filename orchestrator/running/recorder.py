@@ -27,7 +27,6 @@ from __future__ import annotations
 import fnmatch
 import functools
 import os
-import re
 from pathlib import Path
 from typing import Iterable, List, Optional, Sequence, Tuple
 
@@ -40,7 +39,7 @@ from ..files.folder import RESULT_FILES
 from .store import ColumnSpill, OutputFolder
 
 __all__ = ["DiskRecorder", "FORMATS", "RECORDS", "select_columns", "recording", "kept",
-           "glob_literal", "RESULT_FILES", "check_interval"]
+           "names_matching", "RESULT_FILES", "check_interval"]
 
 FORMATS = tuple(RESULT_FILES)
 #: ``--record``: what a reader uses (the default), or every output at every row
@@ -57,9 +56,14 @@ def check_interval(interval) -> int:
     return interval
 
 
-def glob_literal(name: str) -> str:
-    """``name`` as a glob that matches only itself (``*``, ``?``, ``[`` bracketed)."""
-    return re.sub(r"([*?\[])", r"[\1]", name)
+def names_matching(names: Sequence[str], pattern: str) -> List[str]:
+    """The names ``pattern`` means, in their order: the name itself where one is
+    ``pattern``, brackets and all (``CraneController.p_Crane.e[1]``: Modelica, 20-sim
+    and OSP write array elements so); else the names that match it as a glob
+    (``*_ctrl.e_L``, ``j.[xy]``). The one rule wherever a user names variables."""
+    if pattern in names:
+        return [pattern]
+    return [n for n in names if fnmatch.fnmatchcase(n, pattern)]
 
 
 def kept(k: np.ndarray, t: np.ndarray, every: int,
@@ -87,21 +91,22 @@ def recording(record: str, variables: Sequence[str], interval: Optional[int],
         raise NetworkError("--record all and --output-variables: give one of them "
                            "(--output-variables records exactly what it names)")
     if not variables and record == "reader" and suggested is not None:
-        variables = [glob_literal(c) for c in suggested[0]]
+        variables = list(suggested[0])          # exact names (names_matching)
         interval = suggested[1] if interval is None else interval
     interval = check_interval(1 if interval is None else interval)
     whole = list(suggested[2]) if suggested is not None and interval > 1 else []
     return variables, interval, whole
 
 def select_columns(columns: Sequence[str], patterns: Optional[Iterable[str]]) -> List[str]:
-    """The columns matching any of ``patterns`` (globs), in the run's order; all when
-    ``patterns`` is empty. A pattern that matches nothing is refused, naming it."""
+    """The columns any of ``patterns`` names (``names_matching``: a column's exact
+    name, else a glob), in the run's order; all when ``patterns`` is empty. A pattern
+    that matches nothing is refused, naming it."""
     patterns = [p for p in (patterns or []) if p]
     if not patterns:
         return list(columns)
     chosen = set()
     for p in patterns:
-        hits = [c for c in columns if fnmatch.fnmatchcase(c, p)]
+        hits = names_matching(columns, p)
         if not hits and p != "time":
             raise NetworkError(f"--output-variables {p!r}: matches no output of the "
                                "network; see `formation-cosim info NETWORK` for the names")
