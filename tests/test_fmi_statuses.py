@@ -73,22 +73,16 @@ def with_step_status(monkeypatch, status, from_t):
     wrap_units(monkeypatch, change)
 
 
-def test_a_discard_without_terminated_is_one_line_naming_instance_and_time(
-        stair, tmp_path, capsys, monkeypatch):
-    with_step_status(monkeypatch, 2, 1.0)                # Stair is not terminated at 1 s
+@pytest.mark.parametrize("status, line", [
+    (2, "discard at t = 1.0 s without fmi2Terminated: the FMU could not complete the step, "
+        "and this master does not retry steps (try a smaller --step)\n"),
+    (5, "pending at t = 1.0 s: an asynchronous step, which this master never asks for"),
+], ids=["discard without terminated", "pending"])
+def test_a_discard_without_terminated_and_a_pending_step_are_one_line_naming_instance_and_time(
+        stair, tmp_path, capsys, monkeypatch, status, line):
+    with_step_status(monkeypatch, status, 1.0)           # Stair is not terminated at 1 s
     code, _, err = run_cli(capsys, "run", stair, "--stop", STOP, "--step", STEP,
                            "--out", tmp_path / "out", "--quiet")
     assert code == 1
     assert ("formation-cosim: error: instance 'Stair' (Stair.fmu): fmi2DoStep returned "
-            "discard at t = 1.0 s without fmi2Terminated: the FMU could not complete the "
-            "step, and this master does not retry steps (try a smaller --step)\n") in err, err
-
-
-def test_a_pending_step_is_refused_in_one_line(stair, tmp_path, capsys, monkeypatch):
-    with_step_status(monkeypatch, 5, 1.0)                # fmi2Pending from t = 1 s
-    code, _, err = run_cli(capsys, "run", stair, "--stop", STOP, "--step", STEP,
-                           "--out", tmp_path / "out", "--quiet")
-    assert code == 1
-    assert ("formation-cosim: error: instance 'Stair' (Stair.fmu): fmi2DoStep returned "
-            "pending at t = 1.0 s: an asynchronous step, which this master never asks "
-            "for") in err, err
+            + line) in err, err
