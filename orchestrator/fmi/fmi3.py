@@ -3,8 +3,9 @@
 It instantiates without event mode and without early return, passes the start and
 stop time to ``fmi3EnterInitializationMode`` with the tolerance of the FMU's
 ``DefaultExperiment`` when it has one (the master has none of its own), and steps with
-``fmi3DoStep``; a step that asks for event handling, for early return or to terminate
-the simulation fails the run with a line naming what it asked. The master's calls
+``fmi3DoStep``; a step that sets ``terminateSimulation`` ends the run there
+(``UnitTerminated``), one that asks for event handling or returns early fails the run
+with a line naming what it asked. The master's calls
 name the kinds FMI 2.0 calls by (``Call.get("Real")``); this unit maps them onto its
 own types (Float64; Int32 and Int64 behind one Integer; Enumeration as Int64), and
 its messages name the FMI 3.0 calls (``fmi3GetFloat64``, ``fmi3DoStep``).
