@@ -169,6 +169,15 @@ class FormationAnnotation(Annotation):
         t_settle = T_SETTLE if t_settle is None else t_settle
         return reader_recording(formation_info(net), columns, t0, t_end, t_settle)
 
+    def exported(self, net, f: Formation, columns) -> List[str]:
+        """Every robot's pose and every follower's errors ``e_L``, ``e_Psi``, as its
+        controller outputs them (``formation_info``)."""
+        info = formation_info(net)
+        wanted = [f"{r}.{v}" for r in [f.leader, *f.followers] for v in ("x", "y", "theta")]
+        wanted += [f"{info['controllers'][r]}.{e}" for r in f.followers
+                   for e in ("e_L", "e_Psi")]
+        return [c for c in wanted if c in columns]
+
     def summary(self, f: Formation, result, t_settle: Optional[float], rows: int) -> dict:
         """``t_settle`` (the paper's ``T_SETTLE`` when None) and, when rows were
         recorded, the formation's metrics, or ``metrics_missing`` saying which column

@@ -166,7 +166,8 @@ class Annotation:
       every row whenever rows are thinned (``None``: every output at every row);
       ``summary(value, result, t_settle, rows)``: its part of
       ``summary.json`` (``t_settle`` as the caller gave it, None for the layer's
-      default; ``rows`` recorded).
+      default; ``rows`` recorded); ``exported(net, value, columns)``: the outputs a
+      network exported as one FMU has by default (``export-fmu``; None: every one).
     """
 
     name: str = ""
@@ -203,6 +204,9 @@ class Annotation:
 
     def summary(self, value, result, t_settle: Optional[float], rows: int) -> dict:
         return {}
+
+    def exported(self, net: "Network", value, columns: Sequence[str]) -> Optional[List[str]]:
+        return None
 
 
 #: The annotations of the layers the project ships, as data: table name ->

@@ -12,12 +12,13 @@ checked and kept, and the error carries them.
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Dict, List, Optional
+from typing import Callable, Dict, Iterator, List, Optional
 
 import numpy as np
 
@@ -129,6 +130,15 @@ class Master:
         self.n_steps = net.experiment.steps()
 
     def run(self) -> RunResult:
+        with self.opened():
+            for _ in self.steps():
+                pass
+            return self.result
+
+    @contextlib.contextmanager
+    def opened(self) -> Iterator["Master"]:
+        """The units of the network made (``self.units``, ``self.sched``) and freed on
+        leaving; ``steps()`` runs inside."""
         cache = FmuCache()
         self.units: Dict[str, Unit] = {}
         try:
@@ -143,7 +153,7 @@ class Master:
                                              backend=self.opts.backend,
                                              fmu_dir=self.opts.fmu_dir, base=base,
                                              isolate=self.opts.isolate)
-            return self._run()
+            yield self
         finally:
             problems = []
             for name, unit in self.units.items():
@@ -190,11 +200,18 @@ class Master:
             raise _Stopped(stop)
 
     # -- the life cycle and the loop -------------------------------------------------------
-    def _run(self) -> RunResult:
+    def steps(self) -> Iterator[float]:
+        """The run, one step at a time: a generator that instantiates and initializes
+        the units, then yields each ``t_k`` once its outputs are read and recorded
+        (``self.values.y``), before its inputs are set and the units step to
+        ``t_k+1``; when it ends, ``self.result`` is the run's result. ``run`` exhausts
+        it; a host that steps the network itself (``running.export_fmu``) resumes it
+        once per step, may set unwired inputs between, and calls ``reread(t_k)`` to
+        read the outputs of ``t_k`` again after setting them."""
         net, opts, s, units = self.net, self.opts, self.sched, self.units
         exp = net.experiment
         t0, h, n = exp.start, exp.step, self.n_steps
-        values = Values(s)
+        self.values = values = Values(s)
         y, strings = values.y, values.strings
         self.observers = self._observers()
         self.recorded = 0
@@ -250,6 +267,8 @@ class Master:
                 if j == chunk:
                     self._flush(buf, j)
                     j = 0
+                self._reading = read
+                yield t
                 if k == n:
                     break
                 for fn, u, what in advance:
@@ -294,7 +313,10 @@ class Master:
         self._finish()
         if opts.progress is not None:
             opts.progress(n, n)
-        return result
+
+    def reread(self, t: float) -> None:
+        """Read the outputs of ``t`` (the ``t_k`` ``steps`` last yielded) again."""
+        self._do(self._reading, t)
 
     def _do(self, calls, t) -> None:
         for fn, u, what in calls:
