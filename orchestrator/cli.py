@@ -273,6 +273,18 @@ def cmd_export_ssp(args) -> int:
     return 0
 
 
+def cmd_export_fmu(args) -> int:
+    from .running.export_fmu import export_fmu
+    net = _load(args)
+    out = export_fmu(net, Path(args.out), inputs=args.fmu_inputs or (),
+                     outputs=args.fmu_outputs or (),
+                     stepping=net.run_choice("stepping", args.stepping, "zero-delay"),
+                     algebraic_loops=net.run_choice("algebraic_loops", args.algebraic_loops,
+                                                    "refuse"))
+    print(f"{net.name}: {len(net.blocks)} blocks in one FMI 2.0 FMU -> {out}")
+    return 0
+
+
 def cmd_expand(args) -> int:
     from .formation.files import expand
     net = expand(args.formation, Path(args.out), args.controller, args.fmu_dir, args.force)
@@ -561,6 +573,25 @@ def build_parser() -> argparse.ArgumentParser:
     x.add_argument("--force", action="store_true",
                    help="overwrite an existing file (write into a non-empty folder)")
     x.set_defaults(func=cmd_export_ssp)
+
+    xf = sub.add_parser("export-fmu", help="write a network as one FMI 2.0 co-simulation "
+                        "FMU that steps its blocks inside with this master")
+    xf.add_argument("network", metavar="NETWORK_OR_PRESET",
+                    help="a preset, a formation file, a .toml or an SSP system of "
+                         "built-in blocks")
+    xf.add_argument("out", metavar="OUT.fmu", help="the FMU to write")
+    common(xf)
+    run_choices(xf, "inside the FMU: ")
+    xf.add_argument("--input", dest="fmu_inputs", action="append",
+                    metavar="INSTANCE.VAR",
+                    help="an input of a block that becomes an input of the FMU, its wire "
+                         "cut (repeatable); the network's unwired inputs always are")
+    xf.add_argument("--output", dest="fmu_outputs", action="append",
+                    metavar="INSTANCE.VAR",
+                    help="an output of the FMU (repeatable; default: what the network's "
+                         "annotation suggests, for a formation every robot's pose and "
+                         "every follower's e_L, e_Psi)")
+    xf.set_defaults(func=cmd_export_fmu)
 
     e = sub.add_parser("expand", help="write the network a formation file means (.toml or .ssp)")
     e.add_argument("formation", metavar="FORMATION_OR_PRESET",

@@ -38,7 +38,6 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
-import tomli_w
 
 from ..errors import NetworkError
 
@@ -401,4 +400,5 @@ def load_toml(path: Path, data: Optional[dict] = None) -> Network:
 
 
 def save_toml(net: Network, path: Path) -> None:
+    import tomli_w       # here: a network exported as one FMU reads no TOML to write
     Path(path).write_text(tomli_w.dumps(net.to_dict()), encoding="utf-8")
