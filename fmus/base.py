@@ -25,7 +25,7 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from .adapter import INPUT, OUTPUT, PARAMETER, UNITS, AdapterSlave, keep_module_alive
 
-__all__ = ["BlockSlave", "UNITS", "keep_module_alive"]
+__all__ = ["BlockSlave", "UNITS", "keep_module_alive", "model_structure"]
 
 _CAUSALITY = {OUTPUT: Fmi2Causality.output, INPUT: Fmi2Causality.input,
               PARAMETER: Fmi2Causality.parameter}
@@ -66,14 +66,20 @@ class BlockSlave(AdapterSlave, Fmi2Slave):
             if real is None:
                 real = SubElement(sv, "Real")
             real.set("unit", decl.unit)
-        root.remove(root.find("ModelStructure"))
-        structure = SubElement(root, "ModelStructure")
-        outputs = SubElement(structure, "Outputs")
-        initial = SubElement(structure, "InitialUnknowns")
-        for vr, inputs, params in self.adapter.output_dependencies():
-            # FMI 2.0 names a variable by its 1-based index in ModelVariables
-            SubElement(outputs, "Unknown", index=str(vr + 1),
-                       dependencies=" ".join(str(i + 1) for i in inputs))
-            SubElement(initial, "Unknown", index=str(vr + 1),
-                       dependencies=" ".join(str(i + 1) for i in sorted(inputs + params)))
+        model_structure(root, self.adapter.output_dependencies())
         return root
+
+
+def model_structure(root: Element, deps) -> None:
+    """Replace pythonfmu's ModelStructure of ``root`` by the true one of ``deps``,
+    ``(output vr, input vrs, parameter vrs)`` per output (``fmus.network2`` too)."""
+    root.remove(root.find("ModelStructure"))
+    structure = SubElement(root, "ModelStructure")
+    outputs = SubElement(structure, "Outputs")
+    initial = SubElement(structure, "InitialUnknowns")
+    for vr, inputs, params in deps:
+        # FMI 2.0 names a variable by its 1-based index in ModelVariables
+        SubElement(outputs, "Unknown", index=str(vr + 1),
+                   dependencies=" ".join(str(i + 1) for i in inputs))
+        SubElement(initial, "Unknown", index=str(vr + 1),
+                   dependencies=" ".join(str(i + 1) for i in sorted(inputs + params)))

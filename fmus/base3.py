@@ -24,7 +24,7 @@ from pythonfmu3.unit import Unit
 
 from .adapter import INPUT, OUTPUT, PARAMETER, AdapterSlave, keep_module_alive
 
-__all__ = ["BlockSlave3", "keep_module_alive"]
+__all__ = ["BlockSlave3", "keep_module_alive", "model_structure"]
 
 _CAUSALITY = {OUTPUT: Fmi3Causality.output, INPUT: Fmi3Causality.input,
               PARAMETER: Fmi3Causality.parameter}
@@ -64,19 +64,24 @@ class BlockSlave3(AdapterSlave, Fmi3Slave):
     # -- modelDescription.xml ----------------------------------------------------------
     def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
         root = super().to_xml(model_options)
-        old = root.find("ModelStructure")
-        index = list(root).index(old)
-        root.remove(old)
-        structure = Element("ModelStructure")
-        root.insert(index, structure)
-        deps = self.adapter.output_dependencies()
-        for vr, inputs, _ in deps:
-            SubElement(structure, "Output", valueReference=str(vr),
-                       dependencies=" ".join(map(str, inputs)))
-        for vr, inputs, params in deps:
-            SubElement(structure, "InitialUnknown", valueReference=str(vr),
-                       dependencies=" ".join(map(str, sorted(inputs + params))))
+        model_structure(root, self.adapter.output_dependencies())
         return root
+
+
+def model_structure(root: Element, deps) -> None:
+    """Replace pythonfmu3's ModelStructure of ``root`` by the true one of ``deps``,
+    ``(output vr, input vrs, parameter vrs)`` per output (``fmus.network3`` too)."""
+    old = root.find("ModelStructure")
+    index = list(root).index(old)
+    root.remove(old)
+    structure = Element("ModelStructure")
+    root.insert(index, structure)
+    for vr, inputs, _ in deps:
+        SubElement(structure, "Output", valueReference=str(vr),
+                   dependencies=" ".join(map(str, inputs)))
+    for vr, inputs, params in deps:
+        SubElement(structure, "InitialUnknown", valueReference=str(vr),
+                   dependencies=" ".join(map(str, sorted(inputs + params))))
 
 
 def _unit(name: str, exponents: Dict[str, str]) -> Unit:

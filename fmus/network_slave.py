@@ -1,33 +1,37 @@
-"""``NetworkSlave``: a whole network behind FMI 2.0 co-simulation (``export-fmu``).
+"""A whole network behind FMI co-simulation (``export-fmu``): what the FMI 2.0 slave
+(``fmus.network2.NetworkSlave``, pythonfmu) and the FMI 3.0 one
+(``fmus.network3.NetworkSlave3``, pythonfmu3) do alike.
 
 Thin, as the block slaves are: the generated subclass (``fmus.build.build_network``)
 sets ``spec``, the plan ``orchestrator.running.export_fmu.export_plan`` made (the
-FMU's inputs, outputs, parameters as ``instance.param`` and their feed-through), and
-``session``, the class that runs the network (``NetworkSession``). This slave keeps
-the values a host sets before the run starts, makes the session when the host leaves
-initialization mode (or first reads an output in it) and hands every call to it.
+FMU's inputs, outputs, parameters as ``instance.param``, their units and the inputs
+each output feeds through from), and ``session``, the class that runs the network
+(``NetworkSession``). The slave keeps the values a host sets before the run starts,
+makes the session when the host leaves initialization mode (or first reads an output
+in it) and hands every call to it.
 """
 from __future__ import annotations
 
-from typing import Dict
-from xml.etree.ElementTree import Element, SubElement
+from typing import Dict, List, Tuple
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu.default_experiment import DefaultExperiment
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from blocks import UNITS
 
 from .adapter import keep_module_alive
 
-__all__ = ["NetworkSlave", "keep_module_alive"]
+__all__ = ["NetworkCore", "keep_module_alive", "INPUT", "OUTPUT", "PARAMETER"]
 
 INPUT, OUTPUT, PARAMETER = "input", "output", "parameter"
 
 
-class NetworkSlave(Fmi2Slave):
-    """Base of an exported network's slave; a subclass sets ``spec`` and ``session``."""
+class NetworkCore:
+    """The first base of both versions' slaves, before the library's slave class. A
+    version's slave sets ``ERROR`` and ``EXPERIMENT`` (its library's error status and
+    ``DefaultExperiment``) and ``variable(kind, name, **common)``."""
 
     spec: dict = {}
     session: type = type(None)
+    ERROR: object = None
+    EXPERIMENT: type = type(None)
 
     def __init__(self, **kwargs) -> None:
         super().__init__(**kwargs)
@@ -37,33 +41,40 @@ class NetworkSlave(Fmi2Slave):
         self.author = "formation-cosim developers"
         self.license = "MIT"
         exp = spec["experiment"]
-        self.default_experiment = DefaultExperiment(start_time=exp["start"],
-                                                    stop_time=exp["stop"],
-                                                    step_size=exp["step"])
-        self.kinds = []                 # vr -> (kind, name)
+        self.default_experiment = self.EXPERIMENT(start_time=exp["start"],
+                                                  stop_time=exp["stop"],
+                                                  step_size=exp["step"])
+        self.kinds: List[Tuple[str, str]] = []          # vr -> (kind, name)
         self.values: Dict[str, float] = {**spec["inputs"], **spec["parameters"]}
-        for name in spec["inputs"]:
-            self._add(INPUT, name, Fmi2Causality.input, Fmi2Variability.continuous, None)
-        for name in spec["outputs"]:
-            self._add(OUTPUT, name, Fmi2Causality.output, Fmi2Variability.continuous, None)
-        for name in spec["parameters"]:
-            self._add(PARAMETER, name, Fmi2Causality.parameter, Fmi2Variability.fixed,
-                      Fmi2Initial.exact)
+        for kind, names in ((INPUT, spec["inputs"]), (OUTPUT, spec["outputs"]),
+                            (PARAMETER, spec["parameters"])):
+            for name in names:
+                vr = len(self.kinds)
+                self.kinds.append((kind, name))
+                self.register_variable(self.variable(
+                    kind, name, unit=spec["units"].get(name) or None,
+                    getter=lambda vr=vr: self.get_values([vr])[0],
+                    setter=lambda v, vr=vr: self.set_values([vr], [v])))
         self.running = None
         self.start_time, self.stop_time = exp["start"], None
 
-    def _add(self, kind, name, causality, variability, initial) -> None:
-        vr = len(self.kinds)
-        self.kinds.append((kind, name))
-        self.register_variable(Real(name, causality=causality, variability=variability,
-                                    initial=initial,
-                                    getter=lambda vr=vr: self.get_real([vr])[0],
-                                    setter=lambda v, vr=vr: self.set_real([vr], [v])))
+    def variable(self, kind: str, name: str, **common):
+        raise NotImplementedError
+
+    def unit_definitions(self, extra=()) -> List[Tuple[str, Dict[str, str]]]:
+        """``(unit, SI base-unit exponents)`` of every unit the variables use (and
+        ``extra``)."""
+        used = {u for u in self.spec["units"].values() if u} | set(extra)
+        return [(u, UNITS.get(u, {})) for u in sorted(used)]
+
+    def dependencies(self) -> List[Tuple[int, List[int], List[int]]]:
+        """``(output vr, input vrs it feeds through from, parameter vrs)`` per output."""
+        vr = {name: k for k, (_, name) in enumerate(self.kinds)}
+        params = [vr[p] for p in self.spec["parameters"]]
+        return [(vr[o], [vr[i] for i in self.spec["depends"][o]], params)
+                for o in self.spec["outputs"]]
 
     # -- the life cycle ----------------------------------------------------------------
-    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None) -> None:
-        self.start_time, self.stop_time = float(start_time), stop_time
-
     def exit_initialization_mode(self) -> None:
         self._session()
 
@@ -77,10 +88,11 @@ class NetworkSlave(Fmi2Slave):
         return self.running
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        # a failing step is a discard with the reason logged, as a block's is
         try:
             self._session().do_step(current_time, step_size)
-        except Exception as exc:  # noqa: BLE001 - reported to the host as a discard
-            self.log(f"{self.instance_name}: {exc}", Fmi2Status.error)
+        except Exception as exc:  # noqa: BLE001 - reported to the host
+            self.log(f"{self.instance_name}: {exc}", self.ERROR)
             return False
         return True
 
@@ -90,46 +102,20 @@ class NetworkSlave(Fmi2Slave):
             self.running = None
 
     # -- values ------------------------------------------------------------------------
-    def get_real(self, vrs):
+    def get_values(self, vrs) -> List[float]:
         kinds = [self.kinds[vr] for vr in vrs]
         outs = [name for kind, name in kinds if kind == OUTPUT]
         got = iter(self._session().get(outs) if outs else ())
         return [next(got) if kind == OUTPUT else self.values[name] for kind, name in kinds]
 
-    def set_real(self, vrs, values) -> None:
+    def set_values(self, vrs, values) -> None:
         for vr, value in zip(vrs, values):
             kind, name = self.kinds[vr]
             if kind == OUTPUT:
                 raise ValueError(f"{name} is an output and cannot be set")
             if kind == PARAMETER and self.running is not None:
                 raise ValueError(f"parameter {name} is fixed once the network runs; set "
-                                 "it before fmi2ExitInitializationMode")
+                                 "it before ExitInitializationMode")
             self.values[name] = float(value)
             if kind == INPUT and self.running is not None:
                 self.running.set_input(name, float(value))
-
-    # -- modelDescription.xml ----------------------------------------------------------
-    def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
-        """Units on every variable, and a true ModelStructure: each output lists the
-        inputs it reflects at the same time point (``spec['depends']``)."""
-        root = super().to_xml(model_options)
-        units = self.spec["units"]
-        unit_defs = Element("UnitDefinitions")
-        for unit in sorted({u for u in units.values() if u}):
-            SubElement(unit_defs, "Unit", name=unit)
-        root.insert(list(root).index(root.find("CoSimulation")) + 1, unit_defs)
-        for sv, (_, name) in zip(root.find("ModelVariables"), self.kinds):
-            if units.get(name):
-                sv.find("Real").set("unit", units[name])
-        index = {name: str(vr + 1) for vr, (_, name) in enumerate(self.kinds)}
-        params = [index[p] for p in self.spec["parameters"]]
-        root.remove(root.find("ModelStructure"))
-        structure = SubElement(root, "ModelStructure")
-        outputs = SubElement(structure, "Outputs")
-        initial = SubElement(structure, "InitialUnknowns")
-        for name in self.spec["outputs"]:
-            deps = [index[i] for i in self.spec["depends"][name]]
-            SubElement(outputs, "Unknown", index=index[name], dependencies=" ".join(deps))
-            SubElement(initial, "Unknown", index=index[name],
-                       dependencies=" ".join(sorted(deps + params, key=int)))
-        return root

@@ -280,8 +280,8 @@ def cmd_export_fmu(args) -> int:
                      outputs=args.fmu_outputs or (),
                      stepping=net.run_choice("stepping", args.stepping, "zero-delay"),
                      algebraic_loops=net.run_choice("algebraic_loops", args.algebraic_loops,
-                                                    "refuse"))
-    print(f"{net.name}: {len(net.blocks)} blocks in one FMI 2.0 FMU -> {out}")
+                                                    "refuse"), fmi=args.fmi)
+    print(f"{net.name}: {len(net.blocks)} blocks in one FMI {args.fmi}.0 FMU -> {out}")
     return 0
 
 
@@ -574,8 +574,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="overwrite an existing file (write into a non-empty folder)")
     x.set_defaults(func=cmd_export_ssp)
 
-    xf = sub.add_parser("export-fmu", help="write a network as one FMI 2.0 co-simulation "
-                        "FMU that steps its blocks inside with this master")
+    xf = sub.add_parser("export-fmu", help="write a network as one co-simulation FMU "
+                        "(FMI 2.0, or 3.0) that steps its blocks inside with this master")
     xf.add_argument("network", metavar="NETWORK_OR_PRESET",
                     help="a preset, a formation file, a .toml or an SSP system of "
                          "built-in blocks")
@@ -591,6 +591,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="an output of the FMU (repeatable; default: what the network's "
                          "annotation suggests, for a formation every robot's pose and "
                          "every follower's e_L, e_Psi)")
+    xf.add_argument("--fmi", choices=["2", "3"], default="2",
+                    help="the FMI version of the FMU (default 2: FMI 2.0)")
     xf.set_defaults(func=cmd_export_fmu)
 
     e = sub.add_parser("expand", help="write the network a formation file means (.toml or .ssp)")

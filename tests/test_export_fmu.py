@@ -1,5 +1,5 @@
-"""export-fmu: a whole network as one FMI 2.0 co-simulation FMU, run by fmpy, by
-libcosim (libcosimpy, one FMU) and by a native C host, equal to `formation-cosim run
+"""export-fmu: a whole network as one FMI 2.0 (or 3.0) co-simulation FMU, run by fmpy,
+by libcosim (libcosimpy, one FMU) and by a native C host, equal to `formation-cosim run
 ... --backend inprocess` (docs/interop.md, "The network as one FMU").
 
 fmpy and libcosim run in child processes with no PYTHONPATH, from a folder of their
@@ -88,6 +88,30 @@ def _fmpy(tmp, fmu, stop=STOP, step=H, start=None):
 def wedge(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("wedge")
     return _export(tmp), _run(tmp)
+
+
+@pytest.fixture(scope="module")
+def wedge3(tmp_path_factory):
+    return _export(tmp_path_factory.mktemp("wedge3"), "--fmi", "3")
+
+
+def test_fmpy_simulate_fmu_of_the_fmi3_wedge_equals_run(wedge, wedge3, tmp_path):
+    from fmpy import read_model_description
+    assert read_model_description(str(wedge3)).fmiVersion == "3.0"
+    head, rows = wedge[1]
+    names, got = _fmpy(tmp_path, wedge3)
+    assert list(names) == ["time", *POSES, *ERRORS]
+    want = _pick(head, rows, POSES + ERRORS)
+    assert got.shape == want.shape
+    assert np.max(np.abs(got - want)) <= 1e-12
+
+
+def test_the_fmi3_wedge_in_a_bare_native_host_equals_fmpy_bit_for_bit(
+        wedge3, host, tmp_path):  # noqa: F811 - the fixture imported above
+    fmu = Unpacked(wedge3, tmp_path / "fmu")
+    rows, run = fmu.native(host, BARE, steps=100)
+    assert rows is not None, run.stdout + run.stderr
+    assert rows == fmu.fmpy(steps=100)
 
 
 def test_the_default_outputs_are_every_pose_and_every_followers_errors(wedge):

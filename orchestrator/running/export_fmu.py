@@ -1,4 +1,4 @@
-"""A whole network as one FMI 2.0 co-simulation FMU (``formation-cosim export-fmu``).
+"""A whole network as one FMI 2.0 or 3.0 co-simulation FMU (``formation-cosim export-fmu``).
 
 Two halves, both here so that what the FMU holds and what runs inside it are read in
 one place:
@@ -115,12 +115,12 @@ def _feed_through(output: str, sched, fmu_inputs: List[str]) -> List[str]:
 
 def export_fmu(net: Network, out: Path, inputs: Sequence[str] = (),
                outputs: Sequence[str] = (), stepping: str = "zero-delay",
-               algebraic_loops: str = "refuse") -> Path:
-    """Write ``net`` as the FMI 2.0 co-simulation FMU ``out``."""
+               algebraic_loops: str = "refuse", fmi: str = "2") -> Path:
+    """Write ``net`` as the co-simulation FMU ``out``, FMI 2.0 or 3.0 (``fmi="3"``)."""
     from fmus.build import build_network
     spec = export_plan(net, inputs, outputs, stepping, algebraic_loops)
     return build_network(_model_name(Path(out).stem), json.dumps(spec, sort_keys=True),
-                         Path(out))
+                         Path(out), fmi=fmi)
 
 
 def _model_name(stem: str) -> str:
@@ -191,16 +191,16 @@ class NetworkSession:
             raise NetworkError(f"communication step {step!r} s at t = {fmt_time(t)} s: "
                                f"give a whole multiple of the network's step {h!r} s")
         if abs(t - self.t) > 1e-9 * max(1.0, abs(t)):
-            raise NetworkError(f"fmi2DoStep from t = {fmt_time(t)} s: the network is at "
+            raise NetworkError(f"a step from t = {fmt_time(t)} s: the network is at "
                                f"t = {fmt_time(self.t)} s")
         self._fresh()
         for _ in range(m):
             try:
                 self.t = next(self._steps)
             except StopIteration:
-                raise NetworkError(f"fmi2DoStep past the stop time "
-                                   f"{fmt_time(self.master.net.experiment.stop)} s given "
-                                   "to fmi2SetupExperiment") from None
+                raise NetworkError(f"a step past the stop time "
+                                   f"{fmt_time(self.master.net.experiment.stop)} s the "
+                                   "host gave") from None
 
     def close(self) -> None:
         steps = getattr(self, "_steps", None)
