@@ -275,3 +275,24 @@ def test_an_unknown_output_is_refused_in_one_line(tmp_path):
         "--output nope.x: no numeric output 'nope.x' in the network; use INSTANCE.VAR, "
         "for example reference.x")
     assert "Traceback" not in done.stderr and not (tmp_path / "x.fmu").exists()
+
+
+def test_an_unknown_input_is_refused_in_one_line(tmp_path):
+    done = _cli("export-fmu", "kinematic", tmp_path / "x.fmu", "--input", "j.nope",
+                cwd=tmp_path)
+    assert done.returncode != 0 and "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines()[-1].endswith(
+        "--input j.nope: no input 'j.nope' in the network; use INSTANCE.VAR, for example "
+        "i.v")
+
+
+def test_a_network_with_a_user_block_is_refused_in_one_line(tmp_path):
+    src = tmp_path / "mine.py"
+    src.write_text("from controllers import Sbsmc as _S\n\n\nclass Mine(_S):\n"
+                   '    """A copy of the built-in."""\n')
+    done = _cli("export-fmu", "kinematic", tmp_path / "x.fmu", "--swap",
+                f"j_ctrl={src}:Mine", cwd=tmp_path)
+    assert done.returncode != 0 and "Traceback" not in done.stderr
+    line = done.stderr.strip().splitlines()[-1]
+    assert "block 'j_ctrl': export-fmu bundles the built-in blocks" in line
+    assert f"not '{src}:Mine'" in line and not (tmp_path / "x.fmu").exists()
