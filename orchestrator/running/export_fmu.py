@@ -23,6 +23,8 @@ import math
 from pathlib import Path
 from typing import Dict, List, Optional, Sequence
 
+from blocks import registry
+
 from ..errors import NetworkError, fmt_time
 from ..fmi.cache import FmuCache
 from ..networks.network import Experiment, Network, annotation_kind, split_ref
@@ -51,7 +53,6 @@ def _names(refs: Sequence[str], what: str, known: Sequence[str], hint: str) -> L
 def export_plan(net: Network, inputs: Sequence[str] = (), outputs: Sequence[str] = (),
                 stepping: str = "zero-delay", algebraic_loops: str = "refuse") -> dict:
     """The table the FMU's slave holds (see the module's docstring)."""
-    from blocks import registry
     for name, b in net.blocks.items():
         if not registry.is_builtin(str(b.fmu)):
             raise NetworkError(f"block {name!r}: export-fmu bundles the built-in blocks "
