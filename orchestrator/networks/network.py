@@ -38,7 +38,6 @@ if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
-import tomli_w
 
 from ..errors import NetworkError
 
@@ -166,7 +165,8 @@ class Annotation:
       every row whenever rows are thinned (``None``: every output at every row);
       ``summary(value, result, t_settle, rows)``: its part of
       ``summary.json`` (``t_settle`` as the caller gave it, None for the layer's
-      default; ``rows`` recorded).
+      default; ``rows`` recorded); ``exported(net, value, columns)``: the outputs a
+      network exported as one FMU has by default (``export-fmu``; None: every one).
     """
 
     name: str = ""
@@ -203,6 +203,9 @@ class Annotation:
 
     def summary(self, value, result, t_settle: Optional[float], rows: int) -> dict:
         return {}
+
+    def exported(self, net: "Network", value, columns: Sequence[str]) -> Optional[List[str]]:
+        return None
 
 
 #: The annotations of the layers the project ships, as data: table name ->
@@ -397,4 +400,5 @@ def load_toml(path: Path, data: Optional[dict] = None) -> Network:
 
 
 def save_toml(net: Network, path: Path) -> None:
+    import tomli_w       # here: a network exported as one FMU reads no TOML to write
     Path(path).write_text(tomli_w.dumps(net.to_dict()), encoding="utf-8")
