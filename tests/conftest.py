@@ -33,6 +33,34 @@ def _remove_session_tmp():
     if os.getpid() == _OWNER:          # not in a forked child (mutation testing forks)
         shutil.rmtree(TMP, ignore_errors=True)
 
+
+_STATUS = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _STATUS["code"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """End the test process as formation-cosim's own processes end
+    (``orchestrator.exit``): one that loaded an FMU's library skips the interpreter's
+    finalization, during which pythonfmu's libraries now and then corrupt the heap
+    (glibc's "corrupted double-linked list" abort, which would turn a green run into
+    exit 134). Everything is reported by now; the session's folder is removed first.
+    Not in an xdist worker, whose end its controller waits for."""
+    from orchestrator.exit import native_code_loaded
+    if (hasattr(config, "workerinput") or os.getpid() != _OWNER
+            or not native_code_loaded() or "code" not in _STATUS):
+        return
+    _remove_session_tmp()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except Exception:  # noqa: BLE001 - a closed pipe: nothing more can be said
+            pass
+    os._exit(_STATUS["code"])
+
 def leaked(folder):
     return sorted(glob.glob(f"{folder}/fcosim_fmus_*"))
 
