@@ -22,6 +22,51 @@ def _remove_session_tmp():
     if os.getpid() == _OWNER:          # not in a forked child (mutation testing forks)
         shutil.rmtree(TMP, ignore_errors=True)
 
+# The test tiers (CONTRIBUTING.md): `pytest -m "not slow"` while editing, the whole
+# suite before a merge. The marking is here, in one place: a test is slow when it uses a
+# fixture below (its closure: fixtures of fixtures count), lives in a module of
+# SLOW_MODULES, or is named in SLOW_TESTS, each with its reason.
+SLOW_FIXTURES = {
+    "fmu_paths": "builds the built-in blocks' FMUs (pythonfmu)",
+    "faulty_fmu": "builds tests/fmus/faulty.py into an FMU",
+    "fmu3_paths": "builds the FMI 3.0 FMUs",
+    "wmr3": "builds the robot's FMI 3.0 FMU",
+    "ref": "compiles the Reference FMUs (C)",
+    "dask_cluster": "starts a dask scheduler and two workers",
+    "default_run": "runs the 160 s wedge",
+    "paper": "runs the paper's job through FMUs",
+    "host": "compiles the native FMI host (C)",
+}
+SLOW_MODULES = {
+    "test_study_cluster.py": "starts Dask clusters and kills their processes",
+    "test_interop.py": "runs the SSP through libcosim and fmpy",
+    "test_isolate.py": "runs FMUs in child processes, crashes included",
+    "test_fuzz.py": "hundreds of generated networks and files",
+}
+SLOW_TESTS = {
+    # name (without parameters): reason
+    "test_every_command_of_the_page_runs_as_written":
+        "runs every command of the docs: FMU builds, the paper's job, studies",
+}
+
+
+def slow_reason(item) -> str:
+    """Why ``item`` is in the slow tier, or "" when it is not."""
+    for name in getattr(item, "fixturenames", ()):
+        if name in SLOW_FIXTURES:
+            return SLOW_FIXTURES[name]
+    module = os.path.basename(str(item.fspath))
+    if module in SLOW_MODULES:
+        return SLOW_MODULES[module]
+    return SLOW_TESTS.get(getattr(item, "originalname", item.name), "")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if slow_reason(item):
+            item.add_marker(pytest.mark.slow)
+
+
 def leaked(folder):
     return sorted(glob.glob(f"{folder}/fcosim_fmus_*"))
 

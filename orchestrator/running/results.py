@@ -63,6 +63,19 @@ class RunResult:
             out[name[0]] = self.rows[:, k]
         return out
 
+    def to_pandas(self):
+        """The rows as a ``pandas.DataFrame``, ``time`` first, one column per
+        ``inst.var`` (a run recorded to disk: the columns read back whole). Needs pandas,
+        the optional extra ``pip install -e ".[pandas]"``."""
+        try:
+            import pandas
+        except ImportError:
+            raise ImportError('RunResult.to_pandas needs pandas: pip install -e ".[pandas]" '
+                              "(or use .column(name) and .structured(), which need "
+                              "only numpy)") from None
+        names = ["time"] + list(self.columns)
+        return pandas.DataFrame({name: self.column(name) for name in names})
+
 
 def _clean(x):
     if isinstance(x, float) and not math.isfinite(x):
