@@ -47,6 +47,63 @@ SLOW_TESTS = {
     # name (without parameters): reason
     "test_every_command_of_the_page_runs_as_written":
         "runs every command of the docs: FMU builds, the paper's job, studies",
+    # over 2 s each (call and setup, all its cases) with the 2 cores shared by others
+    "test_animate_reads_a_parquet_or_npz_run_folder": "draws an animation",  # test_animate.py
+    "test_default_output_is_animation_gif_in_the_run_folder": "draws an animation",  # test_animate.py
+    "test_gif_of_a_run_moves": "draws an animation",  # test_animate.py
+    "test_other_suffixes_are_refused": "draws an animation",  # test_animate.py
+    "test_two_runs_side_by_side_share_the_clock": "draws an animation",  # test_animate.py
+    "test_a_2500_robot_chain_expands_in_seconds_not_minutes": "a network of thousands of robots",  # test_bad_input.py
+    "test_a_chain_of_100000_robots_is_checked_in_linear_time": "a network of thousands of robots",  # test_bad_input.py
+    "test_a_cycle_at_the_end_of_a_long_chain_is_one_line_naming_it_fast": "a network of thousands of robots",  # test_bad_input.py
+    "test_a_run_whose_chattering_window_is_empty_says_so_once": "a closed-loop run of many seconds",  # test_bad_input.py
+    "test_a_sigterm_in_a_cli_run_still_keeps_its_rows_and_exits_143": "signals a running process",  # test_bad_input.py
+    "test_a_sigterm_inside_simulate_is_not_swallowed_by_except_exception": "signals a running process",  # test_bad_input.py
+    "test_build_refuses_a_second_user_block_of_one_name_in_one_folder": "builds or runs FMUs",  # test_bad_input.py
+    "test_a_plain_fmu_with_the_same_ports_swaps_in_with_its_own_defaults": "builds or runs FMUs",  # test_blocks.py
+    "test_concurrent_first_runs_wait_for_one_build": "builds or runs FMUs",  # test_blocks.py
+    "test_each_template_builds_validates_and_runs_as_written": "builds or runs FMUs",  # test_blocks.py
+    "test_the_worked_example_runs_in_the_wedge_on_both_backends_with_equal_results": "builds or runs FMUs",  # test_blocks.py
+    "test_build_writes_every_builtin_fmu_and_skips_unchanged_ones": "builds or runs FMUs",  # test_cli.py
+    "test_compare_runs_a_user_block_beside_the_builtins_in_both_scenarios": "builds or runs FMUs",  # test_compare.py
+    "test_boundary_layer_trades_chattering_for_steady_error": "a closed-loop run of many seconds",  # test_controllers_literature.py
+    "test_super_twisting_reaches_sigma_star_zero_in_finite_time": "a closed-loop run of many seconds",  # test_controllers_literature.py
+    "test_super_twisting_rejects_the_disturbed_preset_without_sbsmc_chattering": "a closed-loop run of many seconds",  # test_controllers_literature.py
+    "test_a_very_fast_tracker_approaches_the_kinematic_run_within_the_stated_bound": "a closed-loop run of many seconds",  # test_dynamic.py
+    "test_energy_balance_of_the_plant_holds_over_a_run": "a closed-loop run of many seconds",  # test_dynamic.py
+    "test_step_operators_match_a_fine_integration": "a closed-loop run of many seconds",  # test_dynamic.py
+    "test_torque_saturation_is_never_exceeded": "a closed-loop run of many seconds",  # test_dynamic.py
+    "test_torque_work_recomputed_from_the_rows_alone": "a closed-loop run of many seconds",  # test_dynamic.py
+    "test_voltage_saturation_is_never_exceeded": "a closed-loop run of many seconds",  # test_dynamic.py
+    "test_format_17g_is_savetxt_byte_for_byte_on_every_kind_of_double": "a property over many points or runs",  # test_files.py
+    "test_format_17g_matches_python_on_random_doubles": "a property over many points or runs",  # test_files.py
+    "test_a_run_on_a_folder_built_with_fmi3_stays_fmi3": "builds or runs FMUs",  # test_fmi3.py
+    "test_fmi3_build_is_skipped_when_unchanged_and_kept_apart_from_fmi2": "builds or runs FMUs",  # test_fmi3.py
+    "test_fmi3_int32_int64_boolean_string_float64_wired_from_an_fmi2_c_fmu": "builds or runs FMUs",  # test_fmi3.py
+    "test_fast_equals_direct_everywhere_with_adapted_consequents": "a property over many points or runs",  # test_fuzzy.py
+    "test_no_private_names_of_another_module_or_package": "reads every module of the project",  # test_layers.py
+    "test_the_core_builds_no_formation_name": "reads every module of the project",  # test_layers.py
+    "test_measured_dropout_rate_is_p_within_its_binomial_bound": "a property over many points or runs",  # test_link.py
+    "test_a_long_linspace_expands_in_linear_time": "expands or runs a study",  # test_many_runs.py
+    "test_a_second_study_into_a_busy_folder_is_refused": "expands or runs a study",  # test_many_runs.py
+    "test_a_study_name_stays_under_results": "expands or runs a study",  # test_many_runs.py
+    "test_an_oversize_study_is_refused_before_anything_grows": "expands or runs a study",  # test_many_runs.py
+    "test_at_a_coarse_step_zero_delay_holds_the_formation_where_jacobi_diverges": "a closed-loop run of many seconds",  # test_master.py
+    "test_steps_and_rows_agree_after_a_stop": "a closed-loop run of many seconds",  # test_master_bounds.py
+    "test_the_schedule_walk_is_iterative": "a network of thousands of robots",  # test_master_bounds.py
+    "test_libcosim_in_a_bare_native_process_runs_the_wedge_ssp_equal_to_libcosimpy": "builds or runs FMUs",  # test_native_host.py
+    "test_flag_instead_of_stop_runs_to_the_end_and_records_it": "a closed-loop run of many seconds",  # test_numerical_failure.py
+    "test_the_default_divergence_bound_does_not_fire_on_the_paper_runs": "a closed-loop run of many seconds",  # test_numerical_failure.py
+    "test_no_robot_enters_an_obstacle": "a closed-loop run of many seconds",  # test_obstacles.py
+    "test_osp_groups_flatten_and_initial_values_of_every_type_equal_libcosim": "builds or runs FMUs",  # test_osp.py
+    "test_what_is_not_run_here_is_refused_in_one_line": "builds or runs FMUs",  # test_osp.py
+    "test_metrics_read_in_pieces_equal_those_of_whole_columns": "a property over many points or runs",  # test_pinned_metrics.py
+    "test_a_figure_of_every_10th_row_says_so_and_its_zoom_says_what_it_cannot_show": "draws figures of a run",  # test_plots.py
+    "test_plot_draws_formation_errors_and_velocities": "draws figures of a run",  # test_plots.py
+    "test_run_with_parquet_or_npz_and_plot_draws_the_figures": "draws figures of a run",  # test_plots.py
+    "test_a_formation_file_with_one_odd_value_validates_or_is_one_line": "a property over many points or runs",  # test_probe.py
+    "test_every_bad_input_is_one_line_and_exit_2": "a property over many points or runs",  # test_probe.py
+    "test_sbsmc_V_grows_only_inside_its_chattering_band": "a closed-loop run of many seconds",  # test_smc.py
 }
 
 
