@@ -47,6 +47,10 @@ SLOW_TESTS = {
     # name (without parameters): reason
     "test_every_command_of_the_page_runs_as_written":
         "runs every command of the docs: FMU builds, the paper's job, studies",
+    # FMU builds that take under 2 s but are builds all the same
+    "test_a_user_block_builds_into_a_valid_fmu_with_its_declarations": "builds an FMU",
+    "test_fmi3_build_of_a_user_block_from_the_cli": "builds an FMI 3.0 FMU",
+    "test_osp_quarter_truck_runs_equal_to_libcosim": "runs OSP's FMUs through libcosim",
     # over 2 s each (call and setup, all its cases) with the 2 cores shared by others
     "test_animate_reads_a_parquet_or_npz_run_folder": "draws an animation",  # test_animate.py
     "test_default_output_is_animation_gif_in_the_run_folder": "draws an animation",  # test_animate.py
