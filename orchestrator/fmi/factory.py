@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
+from typing import Callable, Optional
 
 from .cache import FmuCache
 from .inprocess import InProcessUnit
@@ -18,14 +18,17 @@ __all__ = ["make_unit", "fmu_unit"]
 
 def make_unit(name: str, ref: str, *, cache: FmuCache, backend: str = "fmu",
               fmu_dir: Optional[Path] = None, base: Optional[Path] = None,
-              isolate: bool = False) -> Unit:
+              isolate: bool = False, step_timeout: Optional[float] = None,
+              interrupted: Optional[Callable[[], bool]] = None) -> Unit:
     """The unit of the block ``ref`` as instance ``name``, for ``backend`` (``"fmu"``
     or ``"inprocess"``); with ``isolate``, an FMU runs in a child process of its own
-    (``fmi.isolate``). ``fmu_dir``, ``base`` and ``cache`` resolve ``ref`` as
+    (``fmi.isolate``), each wait on it bounded by ``step_timeout`` and stopped when
+    ``interrupted()`` says so. ``fmu_dir``, ``base`` and ``cache`` resolve ``ref`` as
     ``resolve.resolve_fmu`` does."""
     if backend == "inprocess":
         return InProcessUnit(name, ref)
     path = resolve_fmu(ref, where=f"block {name!r}", fmu_dir=fmu_dir, cache=cache, base=base)
     if isolate:
-        return IsolatedUnit(name, path, cache)
+        return IsolatedUnit(name, path, cache, step_timeout=step_timeout,
+                            interrupted=interrupted)
     return fmu_unit(name, path, cache)

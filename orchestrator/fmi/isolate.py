@@ -11,9 +11,21 @@ This is what libcosim's proxy-fmu and fmpy's remoting do for FMUs one does not t
 The price is one round trip per FMI call (measured in ``docs/robustness.md``); use it
 for third-party FMUs, not for the built-in blocks.
 
-The children ignore SIGINT, SIGTERM and SIGHUP: the master receives them, stops at a
-step boundary and closes its children. A child whose master dies sees its pipe close
-and exits.
+Every wait on a child has a deadline and can be stopped. A step, and each get or set
+of values, waits at most ``step_timeout`` (``--step-timeout``; none by default);
+loading the FMU, instantiating and initializing it at most ``START_TIMEOUT_S`` (60 s);
+freeing it at most ``CLOSE_TIMEOUT_S`` (10 s). A child past its deadline is killed
+and the call that waited for it raises ``FmiCallError``: one line naming the
+instance, the call, the simulation time and the limit. The master waits in slices of
+``POLL_S``, so a SIGINT, SIGTERM or SIGHUP reaches it during any wait: it stops as
+for any unit, the rows kept, and kills a child that was still busy.
+
+The children run in a session of their own (a terminal's Ctrl-C is not sent to them)
+and ignore SIGINT, SIGTERM and SIGHUP: the master receives them, stops at a
+step boundary and closes its children. A child dies with its master: a thread in it
+watches a pipe whose other end only the master holds, and ends the child when the
+pipe closes (when the master exits, however it ends, SIGKILL included), even while
+the child's FMU is hung in a call.
 """
 from __future__ import annotations
 
@@ -23,10 +35,11 @@ import signal
 import socket
 import subprocess
 import sys
-import traceback
+import threading
+import time
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Dict, List, Optional, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 from ..errors import NetworkError, OrchestratorError, fmt_time
 from .cache import FmuCache
@@ -36,10 +49,30 @@ from .model import Status
 from .unit import Call, FmiCallError, Unit
 from .versions import fmu_unit
 
-__all__ = ["IsolatedUnit", "START_TIMEOUT_S"]
+__all__ = ["IsolatedUnit", "START_TIMEOUT_S", "CLOSE_TIMEOUT_S"]
 
-#: how long a child may take to load its FMU [s]
+#: how long a child may take to load its FMU, to instantiate and to initialize it [s]
 START_TIMEOUT_S = 60.0
+#: how long a child may take to terminate and free its FMU [s]
+CLOSE_TIMEOUT_S = 10.0
+#: the slice of a wait on a child, between two looks at a stop request [s]
+POLL_S = 0.1
+
+#: the calls that START_TIMEOUT_S bounds (the others are bounded by step_timeout)
+_STARTING = ("loading the FMU", "instantiate", "set_parameters", "enter_initialization",
+             "exit_initialization", "reader", "writer", "stepper", "call_name", "fail")
+
+
+def _watch_parent(fd: int) -> None:
+    """In the child: end it when the master's end of the pipe ``fd`` closes."""
+    def watch():
+        try:
+            while os.read(fd, 1):
+                pass
+        except OSError:
+            pass
+        os._exit(1)
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
 
 
 def _serve(conn, name: str, path: str, shown: str) -> None:
@@ -105,40 +138,53 @@ def _error(exc: Exception):
             "network" if isinstance(exc, NetworkError) else "other")
     message = str(exc) if isinstance(exc, OrchestratorError) else (
         f"{type(exc).__name__}: {exc}")
-    if kind == "other":
-        message += "\n" + traceback.format_exc(limit=3)
     return ("error", kind, message, bool(getattr(exc, "fatal", False)))
 
 
 class IsolatedUnit(Unit):
-    """An FMU instance in a child process."""
+    """An FMU instance in a child process. ``step_timeout`` bounds each step, get and
+    set [s] (None: no bound); ``interrupted`` tells whether the master was asked to
+    stop (``running.signals``), looked at between the slices of every wait."""
 
-    def __init__(self, name: str, path: Path, cache: FmuCache) -> None:
+    def __init__(self, name: str, path: Path, cache: FmuCache, *,
+                 step_timeout: Optional[float] = None,
+                 interrupted: Optional[Callable[[], bool]] = None) -> None:
         self.name, self.path = name, Path(path)
         self.shown = cache.shown_as(path)
         self.interface = cache.interface(path)
         self.fatal = False
+        self.step_timeout = step_timeout
+        self._interrupted = interrupted or (lambda: False)
         self._t: Optional[float] = None
+        self._pending: Optional[str] = None     # the call whose answer is awaited
         # in messages only
         self._prefix = "fmi3" if is_fmi3(cache.model_description(path)) else "fmi2"
         # a fresh interpreter (not a fork of this one, which holds FMUs and threads)
         # running this module, the project's own code first on its path
         ours, theirs = socket.socketpair()
+        watched, self._lifeline = os.pipe()      # the child's end, the master's end
         root = str(Path(__file__).resolve().parents[2])
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             [root] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]))
-        self._proc = subprocess.Popen(
-            [sys.executable, "-m", "orchestrator.fmi.isolate", str(theirs.fileno()), name,
-             str(self.path), self.shown], pass_fds=(theirs.fileno(),), env=env,
-            stdin=subprocess.DEVNULL)
-        theirs.close()
+        try:
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "orchestrator.fmi.isolate", str(theirs.fileno()),
+                 str(watched), name, str(self.path), self.shown],
+                pass_fds=(theirs.fileno(), watched), env=env, stdin=subprocess.DEVNULL,
+                start_new_session=True)     # a terminal's Ctrl-C reaches the master only
+        except BaseException:
+            os.close(self._lifeline)
+            raise
+        finally:
+            theirs.close()
+            os.close(watched)
         self._conn = Connection(ours.detach())
-        if not self._conn.poll(START_TIMEOUT_S):
-            self._proc.kill()
-            raise FmiCallError(f"instance {name!r} ({Path(self.shown).name}): its process "
-                               f"did not load the FMU within {START_TIMEOUT_S:g} s",
-                               fatal=True)
-        self._answer("loading the FMU")
+        try:
+            self._answer("loading the FMU")
+        except BaseException:
+            self._end_child()
+            os.close(self._lifeline)
+            raise
 
     # -- messages ------------------------------------------------------------------------
     def _ask(self, op: str, args):
@@ -148,11 +194,28 @@ class IsolatedUnit(Unit):
             raise self._died(op) from None
         return self._answer(op)
 
-    def _answer(self, op: str):
+    def _receive(self, op: str, stoppable: bool = True):
+        """The child's reply to ``op``, waited for in slices of ``POLL_S`` until the
+        call's deadline; a stop request (``stoppable``) raises ``KeyboardInterrupt``."""
+        limit = (START_TIMEOUT_S if op in _STARTING else CLOSE_TIMEOUT_S if op == "close"
+                 else self.step_timeout)
+        conn = self._conn
+        self._pending = op
+        started = time.monotonic()
         try:
-            reply = self._conn.recv()
+            while not conn.poll(POLL_S):
+                if stoppable and self._interrupted():
+                    raise KeyboardInterrupt
+                if limit is not None and time.monotonic() - started > limit:
+                    raise self._hung(op, limit)
+            reply = conn.recv()
         except (EOFError, ConnectionResetError, OSError):
             raise self._died(op) from None
+        self._pending = None
+        return reply
+
+    def _answer(self, op: str, stoppable: bool = True):
+        reply = self._receive(op, stoppable)
         if reply[0] == "ok":
             return reply[1]
         _, kind, message, fatal = reply
@@ -163,6 +226,28 @@ class IsolatedUnit(Unit):
             raise FmiCallError(message, fatal=fatal)
         raise FmiCallError(f"instance {self.name!r} ({Path(self.shown).name}): {op} failed "
                            f"in its process: {message}", fatal=False)
+
+    def _call(self, op: str) -> str:
+        """``op`` in the FMI's words, for messages."""
+        p = self._prefix
+        return {"get": f"an {p}Get call", "set": f"an {p}Set call", "step": f"{p}DoStep",
+                "instantiate": f"{p}Instantiate", "set_parameters": "setting its parameters",
+                "enter_initialization": f"{p}EnterInitializationMode",
+                "exit_initialization": f"{p}ExitInitializationMode",
+                "close": f"{p}Terminate and {p}FreeInstance"}.get(op, op)
+
+    def _hung(self, op: str, limit: float) -> FmiCallError:
+        """The error of a child that did not answer ``op`` within ``limit`` s; the
+        child is killed."""
+        self.fatal = True
+        self._end_child()
+        when = "" if self._t is None else f" at t = {fmt_time(self._t)} s"
+        what = ("the limit of" if op in _STARTING or op == "close" else
+                "the per-step limit (--step-timeout) of")
+        return FmiCallError(f"instance {self.name!r} ({Path(self.shown).name}): "
+                            f"{self._call(op)}{when} took longer than {what} {limit:g} s; "
+                            "its process was killed (run with --isolate, so only "
+                            "that process ended)", fatal=True)
 
     def _died(self, op: str) -> FmiCallError:
         self.fatal = True
@@ -180,12 +265,16 @@ class IsolatedUnit(Unit):
         else:
             how = f"exited with code {code}"
         when = "" if self._t is None else f" at t = {fmt_time(self._t)} s"
-        p = self._prefix
-        call = {"get": f"an {p}Get call", "set": f"an {p}Set call",
-                "step": f"{p}DoStep"}.get(op, op)
         return FmiCallError(f"instance {self.name!r} ({Path(self.shown).name}): the FMU's "
-                            f"process {how} during {call}{when} (run with --isolate, so "
-                            "only that process ended)", fatal=True)
+                            f"process {how} during {self._call(op)}{when} (run with "
+                            "--isolate, so only that process ended)", fatal=True)
+
+    def _end_child(self) -> None:
+        """Kill the child if it still runs, and wait for it."""
+        if self._proc.poll() is None:
+            self._proc.kill()
+        self._proc.wait()
+        self._pending = None
 
     # -- the unit's interface --------------------------------------------------------------
     def instantiate(self, start: float, stop: float) -> None:
@@ -201,21 +290,27 @@ class IsolatedUnit(Unit):
     def exit_initialization(self) -> None:
         self._ask("exit_initialization", ())
 
+    def _exchange(self, op: str, args):
+        """One call of the loop: its reply, a failure raised as the child's error."""
+        try:
+            self._conn.send((op, args))
+        except (BrokenPipeError, ConnectionResetError, OSError):
+            raise self._died(op) from None
+        reply = self._receive(op)
+        if reply[0] != "ok":
+            _, kind, message, fatal = reply
+            self.fatal = self.fatal or fatal
+            raise FmiCallError(message, fatal=fatal)
+        return reply[1]
+
     def reader(self, kind: str, names: Sequence[str], out=None):
         k = self._ask("reader", (kind, list(names)))
         buf = ((ctypes.c_double * len(names)).from_buffer(out) if out is not None
                else (CTYPES[kind] * len(names))())
-        send, recv = self._conn.send, self._conn.recv
+        exchange = self._exchange
 
         def get():
-            try:
-                send(("get", k))
-                reply = recv()
-            except (EOFError, BrokenPipeError, ConnectionResetError, OSError):
-                raise self._died("get") from None
-            if reply[0] != "ok":
-                self._raise(reply, "get")
-            status, values = reply[1]
+            status, values = exchange("get", k)
             buf[:] = values
             return status
         return get, buf
@@ -223,41 +318,23 @@ class IsolatedUnit(Unit):
     def writer(self, kind: str, names: Sequence[str], table=None):
         k = self._ask("writer", (kind, list(names), table))
         buf = (CTYPES[kind] * len(names))()
-        send, recv = self._conn.send, self._conn.recv
+        exchange = self._exchange
 
         def set_():
-            try:
-                send(("set", (k, list(buf))))
-                reply = recv()
-            except (EOFError, BrokenPipeError, ConnectionResetError, OSError):
-                raise self._died("set") from None
-            if reply[0] != "ok":
-                self._raise(reply, "set")
-            return reply[1]
+            return exchange("set", (k, list(buf)))
         return set_, buf
 
     def stepper(self):
         self._ask("stepper", ())
-        send, recv = self._conn.send, self._conn.recv
+        exchange = self._exchange
 
         def step(t, h, flag=1):
             self._t = t
-            try:
-                send(("step", (t, h, flag)))
-                reply = recv()
-            except (EOFError, BrokenPipeError, ConnectionResetError, OSError):
-                raise self._died("step") from None
-            if reply[0] != "ok":
-                self._raise(reply, "step")
-            if reply[1] <= Status.WARNING:
+            status = exchange("step", (t, h, flag))
+            if status <= Status.WARNING:
                 self._t = t + h
-            return reply[1]
+            return status
         return step
-
-    def _raise(self, reply, op):
-        _, kind, message, fatal = reply
-        self.fatal = self.fatal or fatal
-        raise FmiCallError(message, fatal=fatal)
 
     def call_name(self, call: Call) -> str:
         if call == Call.DO_STEP:
@@ -269,23 +346,32 @@ class IsolatedUnit(Unit):
         self._ask("fail", (call, status, t))
 
     def close(self) -> None:
+        """Free the FMU in its process and let it exit, within ``CLOSE_TIMEOUT_S``; a
+        child that is dead, fatal or still busy with a call is killed instead."""
         try:
-            if self._proc.poll() is None and not self.fatal:
+            if self._proc.poll() is None and not self.fatal and self._pending is None:
                 try:
-                    self._ask("close", ())
-                except (FmiCallError, NetworkError):
+                    self._conn.send(("close", ()))
+                    self._answer("close", stoppable=False)
+                except (FmiCallError, NetworkError, OSError):
                     pass
         finally:
             self._conn.close()
             try:
-                self._proc.wait(timeout=5)
+                if self._pending is None:
+                    self._proc.wait(timeout=CLOSE_TIMEOUT_S)
             except subprocess.TimeoutExpired:
-                self._proc.kill()
-                self._proc.wait(timeout=5)
+                pass
+            finally:
+                self._end_child()
+                if self._lifeline is not None:
+                    os.close(self._lifeline)
+                    self._lifeline = None
 
 
 def _main(argv) -> None:
-    fd, name, path, shown = argv
+    fd, lifeline, name, path, shown = argv
+    _watch_parent(int(lifeline))
     _serve(Connection(int(fd)), name, path, shown)
 
 

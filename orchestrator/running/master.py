@@ -128,6 +128,11 @@ class Master:
         self.net, self.opts = net, opts
         self.n_steps = net.experiment.steps()
 
+    def _interrupted(self) -> bool:
+        """Whether a signal asked the run to stop (an isolated unit looks while it
+        waits for its process)."""
+        return bool(getattr(self, "stop", None))
+
     def run(self) -> RunResult:
         cache = FmuCache()
         self.units: Dict[str, Unit] = {}
@@ -142,7 +147,9 @@ class Master:
                 self.units[name] = make_unit(name, b.fmu, cache=cache,
                                              backend=self.opts.backend,
                                              fmu_dir=self.opts.fmu_dir, base=base,
-                                             isolate=self.opts.isolate)
+                                             isolate=self.opts.isolate,
+                                             step_timeout=self.opts.step_timeout,
+                                             interrupted=self._interrupted)
             return self._run()
         finally:
             problems = []
