@@ -22,6 +22,8 @@ module with the one library of its version):
 from __future__ import annotations
 
 import math
+import numbers
+import reprlib
 from typing import Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 from blocks import UNITS, Block, BlockError
@@ -29,7 +31,7 @@ from blocks import UNITS, Block, BlockError
 from . import __version__
 
 __all__ = ["BlockAdapter", "AdapterSlave", "OUTPUT", "INPUT", "PARAMETER", "UNITS",
-           "EXPERIMENT_KEYS", "keep_module_alive"]
+           "EXPERIMENT_KEYS", "keep_module_alive", "output_problem"]
 
 OUTPUT, INPUT, PARAMETER = 0, 1, 2
 
@@ -52,6 +54,28 @@ def keep_module_alive(module_globals: dict) -> None:
     _KEPT.append(module_globals)
 
 
+_SHOWN = reprlib.Repr()
+_SHOWN.maxstring, _SHOWN.maxother, _SHOWN.maxtuple, _SHOWN.maxlist = 40, 40, 3, 3
+
+
+def output_problem(block_class: type, values) -> Optional[str]:
+    """What is wrong with ``values``, returned by an instance of ``block_class``'s
+    ``outputs()``: not one number per declared output, in ``OUTPUTS`` order (``"returned
+    ...; expected ..."``, to follow ``outputs()`` in a message); None when nothing is. The one check of a block's outputs, in process
+    (``orchestrator.fmi.inprocess``) and behind FMI 2.0 and 3.0 (``BlockAdapter``)."""
+    names = [o.name for o in block_class.OUTPUTS]
+    expected = f"expected {len(names)}, one per output: {', '.join(names)}"
+    if not isinstance(values, (tuple, list)):
+        return f"returned {_SHOWN.repr(values)}; {expected}"
+    if len(values) != len(names):
+        return (f"returned {len(values)} values {_SHOWN.repr(tuple(values))}; "
+                f"{expected}")
+    for name, value in zip(names, values):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            return f"returned {_SHOWN.repr(value)} for output {name}; expected a number"
+    return None
+
+
 class BlockAdapter:
     """One block behind value references, for the FMI version ``fmi`` (``"2"`` or
     ``"3"``, which only names the calls in messages); see the module's docstring."""
@@ -72,6 +96,7 @@ class BlockAdapter:
             self._add(INPUT, i.name, i)
         for p in block_class.PARAMETERS:
             self._add(PARAMETER, p.name, p)
+        self.n_outputs = len(block_class.OUTPUTS)
         self._plans: Dict[tuple, Optional[List[int]]] = {}
         self.stale = False      # a parameter changed after the block was initialized
         self.fixed = False      # initialization mode was left: parameters are fixed
@@ -89,8 +114,20 @@ class BlockAdapter:
         """The value of one variable (for the libraries' per-variable getters)."""
         kind, key = self.kinds[vr]
         if kind == OUTPUT:
-            return self.block.outputs()[key]
+            return self.outputs()[key]
         return getattr(self.block, key)
+
+    def outputs(self) -> tuple:
+        """The block's outputs, checked (``output_problem``): a wrong number of
+        values or one that is not a number raises ``BlockError`` naming the instance,
+        the output, what was returned and what was expected."""
+        out = self.block.outputs()
+        if (type(out) is not tuple or len(out) != self.n_outputs
+                or not all(type(v) is float for v in out)):
+            problem = output_problem(self.block_class, out)
+            if problem:
+                raise BlockError(f"{self.instance_name}: outputs() {problem}")
+        return out
 
     # -- the model description -------------------------------------------------------
     def describe(self, slave, experiment_class: type) -> None:
@@ -198,7 +235,7 @@ class BlockAdapter:
             if not block.initialized:
                 raise BlockError(f"{self.instance_name}: outputs are defined only after "
                                  f"{self.enter_call}")
-            out = block.outputs()
+            out = self.outputs()
             return [out[k] for k in plan]
         return [self.scalar(vr) for vr in vrs]
 

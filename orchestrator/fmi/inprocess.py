@@ -6,7 +6,9 @@ An exception raised by the block ends the run as an FMU's error status does, the
 until then kept (in its step, initialization: one line naming the instance, the call
 and the time). So does ``sys.exit()`` called in any of the block's calls: the
 ``SystemExit`` becomes the unit's failure, one line naming the instance, the call and
-the time, instead of ending the process.
+the time, instead of ending the process. Outputs that are not one number per declared
+output (``fmus.adapter.output_problem``, the check behind FMI too) end it in one line
+naming the instance, the output, the time, what was returned and what was expected.
 """
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ import operator
 from typing import Dict, Optional, Sequence
 
 import numpy as np
+
+from fmus.adapter import output_problem
 
 from ..errors import fmt_time
 from .model import Status, interface_from_block
@@ -40,6 +44,8 @@ class InProcessUnit(Unit):
         self._start = 0.0
         #: what a block's call raised (a SystemExit), said by ``fail``
         self._exits: Dict[Call, SystemExit] = {}
+        #: what was wrong with the outputs a block returned, said by ``fail``
+        self._bad: Dict[Call, str] = {}
 
     def _failed(self, what: str, exc: BaseException) -> FmiCallError:
         return FmiCallError(f"instance {self.name!r}: {what} failed: {exc!r}", fatal=False)
@@ -48,6 +54,16 @@ class InProcessUnit(Unit):
         """Keep what ``call`` raised for ``fail``; the status that makes the master
         call it."""
         self._exits[call] = exc
+        return Status.ERROR
+
+    def _bad_outputs(self, call: Call, out) -> int:
+        """Keep what is wrong with the outputs ``out`` for ``fail``; the status that
+        makes the master call it (the exception of a check, when nothing is: a bug
+        of ours, not the block's)."""
+        problem = output_problem(self.cls, out)
+        if problem is None:
+            raise
+        self._bad[call] = problem
         return Status.ERROR
 
     def instantiate(self, start: float, stop: float) -> None:
@@ -77,21 +93,31 @@ class InProcessUnit(Unit):
                else (ctypes.c_double * len(names))())
         idx = [self._index[n] for n in names]
         block, exited, call = self.block, self._exited, Call.get(kind)
-        if idx == list(range(len(self.cls.OUTPUTS))):
+        bad, n = self._bad_outputs, len(self.cls.OUTPUTS)
+        if idx == list(range(n)):
             def get():
                 try:
-                    buf[:] = block.outputs()
-                    return 0
+                    out_ = block.outputs()
                 except SystemExit as exc:
                     return exited(call, exc)
+                try:
+                    buf[:] = out_
+                except (TypeError, ValueError):
+                    return bad(call, out_)
+                return 0
         else:
             def get():
                 try:
                     out_ = block.outputs()
-                    buf[:] = [out_[k] for k in idx]
-                    return 0
                 except SystemExit as exc:
                     return exited(call, exc)
+                try:
+                    if len(out_) != n:
+                        raise ValueError
+                    buf[:] = [out_[k] for k in idx]
+                except (TypeError, ValueError):
+                    return bad(call, out_)
+                return 0
         return get, buf
 
     def writer(self, kind: str, names: Sequence[str], table=None):
@@ -163,6 +189,10 @@ class InProcessUnit(Unit):
         """A block that called ``sys.exit`` in ``call``: that. Otherwise a plain block
         raises rather than returning a status; a status above warning here came from a
         wrapper of its calls, and is said as an FMU's is."""
+        problem = self._bad.pop(call, None)
+        if problem is not None:
+            raise FmiCallError(f"instance {self.name!r} ({self.shown}): outputs() at "
+                               f"t = {fmt_time(t)} s {problem}", fatal=False)
         exc = self._exits.pop(call, None)
         if exc is not None:
             raise self._failed(f"{self.call_name(call)} at t = {fmt_time(t)} s", exc)

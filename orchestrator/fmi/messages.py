@@ -4,7 +4,7 @@ Every FMU instance, FMI 2.0 or 3.0, logs into the one ``FmuMessages`` of the pro
 (``fmu_logger()``; the callbacks that reach it are bound in ``native``). It keeps the
 newest ``LOG_TAIL`` messages per instance, so an FMU that logs at every step does not
 fill the memory; the newest discard, error or fatal message is what a failed call's
-error quotes (``last_problem``).
+error quotes (``last_problem``), in one line.
 """
 from __future__ import annotations
 
@@ -16,14 +16,39 @@ from typing import Callable, Deque, Dict, List, Optional, Tuple
 
 from .model import Status
 
-__all__ = ["FmuMessages", "LOG_TAIL", "fmu_logger", "fmu_messages"]
+__all__ = ["FmuMessages", "LOG_TAIL", "fmu_logger", "fmu_messages", "one_line"]
 
 log = logging.getLogger(__name__)
 
 #: messages kept per instance (the newest); older ones are only logged
 LOG_TAIL = 200
 
-_PY_EXC = re.compile(r"^Fatal py exception encountered: \[[^\]]*\][^\n]*\n(\w+)\((.*)\)$", re.S)
+# pythonfmu's wrapping of a Python exception: ``[call] ...`` and, on the next line,
+# the exception (``Error('text')``) or only its text (``'text'``)
+_PY_EXC = re.compile(r"^Fatal py exception encountered: \[[^\]]*\][^\n]*\n(.*)$", re.S)
+_EXC = re.compile(r"^(\w+)\((.*)\)$", re.S)
+
+
+def one_line(text: str) -> str:
+    """``text`` with its lines joined by ``; `` (an FMU's message in an error, a
+    ``reason``: one line)."""
+    return "; ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+def _unwrapped(text: str) -> str:
+    """An FMU's message without pythonfmu's wrapping of a Python exception."""
+    m = _PY_EXC.match(text)
+    if not m:
+        return text
+    body = m.group(1).strip()
+    exc = _EXC.match(body)
+    try:
+        if exc:
+            return f"{exc.group(1)}: {ast.literal_eval(exc.group(2))}"
+        value = ast.literal_eval(body)
+        return value if isinstance(value, str) else text
+    except (ValueError, SyntaxError):
+        return text
 
 
 class FmuMessages:
@@ -52,17 +77,12 @@ class FmuMessages:
         self.messages.pop(inst, None)
 
     def last_problem(self, inst: str) -> str:
-        """The newest discard/error/fatal message of ``inst``, without pythonfmu's
-        wrapping (``Fatal py exception encountered: [call] ...\\nError('text')``)."""
+        """The newest discard/error/fatal message of ``inst`` in one line, without
+        pythonfmu's wrapping (``Fatal py exception encountered: [call] ...\\nError('text')``
+        or ``...\\n'text'``)."""
         for status, text in reversed(self.messages.get(inst, ())):
             if status >= Status.DISCARD:
-                m = _PY_EXC.match(text.strip())
-                if m:
-                    try:
-                        return f"{m.group(1)}: {ast.literal_eval(m.group(2))}"
-                    except (ValueError, SyntaxError):
-                        return text.strip()
-                return text.strip()
+                return one_line(_unwrapped(text.strip()))
         return ""
 
 
