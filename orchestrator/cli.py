@@ -482,7 +482,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--isolate", action="store_true",
                    help="run each FMU in a child process of its own, so that a crash "
                         "inside one (SIGSEGV, abort) ends the run with one line and the "
-                        "rows kept; slower (docs/robustness.md)")
+                        "rows kept; a process that does not load, instantiate and "
+                        "initialize its FMU in 60 s, or free it in 10 s, is killed; "
+                        "slower (docs/robustness.md)")
     r.add_argument("--record", choices=["reader", "all"], default="reader",
                    help="reader (default): for a formation, what plot, animate and the "
                         "metrics read (the reference, every robot's pose, each "
@@ -506,7 +508,9 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--max-rows", type=int, default=10_000_000, metavar="N",
                    help="refuse a run that would record more rows (default 10000000)")
     r.add_argument("--step-timeout", type=float, default=None,
-                   help="per-step wall-clock limit of one FMU [s] (default: none)")
+                   help="per-step wall-clock limit of one FMU [s] (default: none); with "
+                        "--isolate it also bounds each get and set, and a hung FMU's "
+                        "process is killed")
     r.add_argument("--plot", action="store_true",
                    help="draw the run's figures into its folder afterwards (as "
                         "formation-cosim plot)")
