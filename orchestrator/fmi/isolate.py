@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import select
 import signal
 import socket
 import subprocess
@@ -179,9 +180,13 @@ class IsolatedUnit(Unit):
             theirs.close()
             os.close(watched)
         self._conn = Connection(ours.detach())
+        # one poll object for every wait (a Connection.poll makes a selector per call)
+        self._ready = select.poll()
+        self._ready.register(self._conn.fileno(), select.POLLIN)
         try:
             self._answer("loading the FMU")
         except BaseException:
+            self._conn.close()
             self._end_child()
             os.close(self._lifeline)
             raise
@@ -199,11 +204,11 @@ class IsolatedUnit(Unit):
         call's deadline; a stop request (``stoppable``) raises ``KeyboardInterrupt``."""
         limit = (START_TIMEOUT_S if op in _STARTING else CLOSE_TIMEOUT_S if op == "close"
                  else self.step_timeout)
-        conn = self._conn
+        conn, ready, slice_ms = self._conn, self._ready.poll, POLL_S * 1000
         self._pending = op
         started = time.monotonic()
         try:
-            while not conn.poll(POLL_S):
+            while not ready(slice_ms):
                 if stoppable and self._interrupted():
                     raise KeyboardInterrupt
                 if limit is not None and time.monotonic() - started > limit:
