@@ -15,7 +15,15 @@ and pythonfmu's (or pythonfmu3's) own Python part, so it runs in any FMI host th
 provides a Python runtime. A digest of every bundled file, the exporter's version, the
 FMI version and the FMU's name is written next to the FMU (``NAME.fmu.sha256``); a
 build whose digest matches is skipped. FMI 3.0 FMUs go to folders of their own by
-default (``fmus/build/fmi3``), as both versions of a block are named ``NAME.fmu``.
+default (``fmi3/`` below the FMI 2.0 folder), as both versions of a block are named
+``NAME.fmu``.
+
+Nothing is written into the package: ``formation-cosim build`` writes into ``fmus/``
+of the current folder (``work_out``; in the project's own clone, whose ``fmus/`` is
+this package, into its git-ignored ``fmus/build/``), and a run that needs an FMU
+builds it into the user's cache (``default_out``: ``$XDG_CACHE_HOME/formation-cosim``,
+else ``~/.cache/formation-cosim``, one folder per copy of the package, so that two
+clones of different sources never rebuild over each other's FMUs).
 
 On Linux, where a C compiler exists (``$CC``, ``cc`` or ``gcc``), each FMU's binary
 is the Python loader of ``fmus/loader`` (``docs/interop.md``, "A native host"),
@@ -56,12 +64,23 @@ from orchestrator.files.atomic import atomic_path, write_text
 
 __all__ = ["PROJECT_ROOT", "DEFAULT_OUT", "FMI_VERSIONS", "build_fmus", "build_block",
            "build_script", "bundled_sources", "slave_source", "build_lock", "default_out",
-           "fmi_version_in"]
+           "work_out", "fmi_version_in"]
 
 log = logging.getLogger(__name__)
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_OUT = PROJECT_ROOT / "fmus" / "build"
+
+
+def _cache_folder() -> Path:
+    """The user's cache of built FMUs (XDG base directories): one folder per copy of
+    the package, named after a digest of where it lives."""
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    key = hashlib.sha1(str(PROJECT_ROOT).encode()).hexdigest()[:10]
+    return Path(base) / "formation-cosim" / f"fmus-{key}"
+
+
+#: where a run builds the FMUs it needs when no folder is given
+DEFAULT_OUT = _cache_folder()
 _PACKAGES = ("blocks", "plant", "controllers", "fmus")
 #: the FMI versions ``build_block`` exports
 FMI_VERSIONS = ("2", "3")
@@ -88,9 +107,21 @@ def _fmi(fmi) -> str:
 
 
 def default_out(fmi="2") -> Path:
-    """The default folder of built-in FMUs: ``fmus/build`` (FMI 2.0) or
-    ``fmus/build/fmi3`` (FMI 3.0)."""
+    """The folder a run builds the built-in FMUs into when no folder is given: the
+    user's cache (``DEFAULT_OUT``), FMI 3.0 in its ``fmi3/``."""
     return DEFAULT_OUT if _fmi(fmi) == "2" else DEFAULT_OUT / "fmi3"
+
+
+def work_out(fmi="2", cwd: Optional[Path] = None) -> Path:
+    """The folder ``formation-cosim build`` writes into without ``--out``: ``fmus/`` of
+    the current folder (FMI 3.0: ``fmus/fmi3/``), where the user works. In the
+    project's own clone, whose ``fmus/`` is this package, its git-ignored
+    ``fmus/build/`` instead, so that no FMU lands beside the slaves' sources."""
+    here = Path.cwd() if cwd is None else Path(cwd)
+    out = here / "fmus"
+    if out.resolve() == (PROJECT_ROOT / "fmus").resolve():
+        out = out / "build"
+    return out if _fmi(fmi) == "2" else out / "fmi3"
 
 
 def bundled_sources(fmi="2") -> List[Path]:
@@ -208,7 +239,7 @@ def _claim_name(out_dir: Path, name: str, ref: str, fmi: str) -> str:
             and out_dir.resolve() != _user_dir(ref, fmi).resolve()):
         raise BlockError(f"{ref}: its FMU {target} would take the name of {_source_text(name)} "
                          f"({registry.entry(name).target}); rename the class, or build it "
-                         "without --out into a folder of its own")
+                         "into a folder of its own (--out)")
     record = out_dir / f"{name}.fmu.source"
     if target.is_file() and record.is_file():
         theirs = record.read_text(encoding="utf-8").strip()
@@ -224,8 +255,8 @@ def build_block(ref: str, out_dir: Optional[Path] = None, force: bool = False,
     """The FMU of the block ``ref``, built into ``out_dir`` unless it is up to date.
 
     ``fmi`` is ``"2"`` (FMI 2.0, pythonfmu) or ``"3"`` (FMI 3.0, pythonfmu3).
-    ``out_dir`` defaults to ``fmus/build`` (FMI 3.0: ``fmus/build/fmi3``) for a
-    built-in, and to a folder of its own under ``user/`` there for a user block. A user
+    ``out_dir`` defaults to the user's cache (``default_out``) for a built-in, and to
+    a folder of its own under ``user/`` there for a user block. A user
     class that breaks the block protocol is refused with ``BlockError`` (one line
     saying what to fix)."""
     fmi = _fmi(fmi)

@@ -119,13 +119,14 @@ def _progress(quiet: bool, desc: str = ""):
 
 def cmd_build(args) -> int:
     from blocks import registry
-    from fmus.build import build_block
+    from fmus.build import build_block, work_out
+    out = args.out if args.out is not None else work_out(args.fmi)
     for ref in args.blocks or registry.builtin_names():
         if not registry.is_block_ref(ref):
             raise NetworkError(f"build {ref}: not a block; name a built-in block "
                                f"({', '.join(registry.builtin_names())}), FILE.py:Class or "
                                "package.module:Class")
-        print(build_block(ref, args.out, force=args.force, fmi=args.fmi))
+        print(build_block(ref, out, force=args.force, fmi=args.fmi))
     return 0
 
 
@@ -346,7 +347,8 @@ STEPPING_HELP = ("zero-delay: every unit's outputs at t_k in feed-through order,
                  "network's file says (an SSD exported with --stepping, an OSP structure's "
                  "fixedStep algorithm: jacobi), else zero-delay")
 
-FMU_DIR_HELP = "folder of built FMUs (default: build them into fmus/build)"
+FMU_DIR_HELP = ("folder of built FMUs (default: build them into the user's cache, "
+                "~/.cache/formation-cosim/)")
 
 
 def run_choices(p, said: str = "") -> None:
@@ -382,11 +384,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="FILE.py:Class, package.module:Class or a built-in name (default: "
                         "every built-in block)")
     b.add_argument("--out", type=Path, default=None,
-                   help="output folder (default fmus/build; a user block: fmus/build/user/...)")
+                   help="output folder (default: fmus/ of the current folder; in the "
+                        "project's own clone, its git-ignored fmus/build/)")
     b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
     b.add_argument("--fmi", choices=["2", "3"], default="2",
                    help="FMI version of the FMUs: 2 (default, pythonfmu) or 3 (pythonfmu3; "
-                        "default folder fmus/build/fmi3)")
+                        "default folder fmus/fmi3/)")
     b.set_defaults(func=cmd_build)
 
     n = sub.add_parser("new", help="write a commented template of a block to edit")
@@ -571,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--controller", choices=["sbsmc", "afsbsmc"],
                    help="the followers' controller block")
     e.add_argument("--fmu-dir", type=Path, default=None,
-                   help="folder of built FMUs, for .ssp (default: build them into fmus/build)")
+                   help="for .ssp: " + FMU_DIR_HELP)
     e.add_argument("--force", action="store_true", help="overwrite an existing file")
     e.set_defaults(func=cmd_expand)
 

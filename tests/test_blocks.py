@@ -233,3 +233,30 @@ def test_concurrent_first_runs_wait_for_one_build(tmp_path):
     assert sorted(Path(b.split()[-1]).name for b in built) == sorted(
         ["Afsbsmc.fmu", "EightTrajectory.fmu", "StepDisturbance.fmu", "WmrPlant.fmu"])
     assert all(validate_fmu(str(f)) == [] for f in fmu_dir.glob("*.fmu"))
+
+
+# -- where build writes (issue 26, item 4) -----------------------------------------------
+def test_build_without_out_writes_into_fmus_of_the_current_folder(capsys, tmp_path, monkeypatch):
+    import fmus.build
+    work = tmp_path / "work"
+    work.mkdir()
+    f = write(tmp_path, GOOD)
+    monkeypatch.chdir(work)
+    before = set((ROOT / "fmus").rglob("*.fmu"))
+    code, out, _ = run_cli(capsys, "build", f"{f}:Blk")
+    assert code == 0 and Path(out.strip()).resolve() == (work / "fmus" / "Blk.fmu").resolve()
+    assert set((ROOT / "fmus").rglob("*.fmu")) == before       # nothing in the package
+    assert fmus.build.work_out("3") == Path.cwd() / "fmus" / "fmi3"
+
+
+def test_build_in_the_clone_keeps_fmus_out_of_the_package_sources():
+    import fmus.build
+    assert fmus.build.work_out(cwd=ROOT) == ROOT / "fmus" / "build"
+
+
+def test_runs_build_their_fmus_into_the_users_cache_not_the_package(monkeypatch, tmp_path):
+    import fmus.build
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    folder = fmus.build._cache_folder()
+    assert folder.parent == tmp_path / "cache" / "formation-cosim"
+    assert ROOT not in fmus.build.DEFAULT_OUT.parents

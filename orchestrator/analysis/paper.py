@@ -157,7 +157,7 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
               animation: str = "gif", fmi: str = "2") -> dict:
     """Run the four co-simulations and write tables, figures and animations to ``out``;
     return the summary. ``fmi="3"``: the blocks run as FMI 3.0 FMUs (built into
-    ``fmus/build/fmi3``). Raise ``SimulationError`` (after writing) when a run failed or
+    ``fmi3/`` of the user's FMU cache, ``fmus.build.default_out``). Raise ``SimulationError`` (after writing) when a run failed or
     a metric could not be computed, ``RunInterrupted`` when stopped by a signal; a
     second job into an ``out`` in use is refused (``running.store.OutputFolder``)."""
     from fmus.build import build_fmus

@@ -60,7 +60,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also write each run's time series to OUT/rows/run-NNNNN.csv")
     p.add_argument("--no-plots", action="store_true", help="write the table only")
     p.add_argument("--fmu-dir", type=Path, default=None,
-                   help="folder of built FMUs (default: build them into fmus/build)")
+                   help="folder of built FMUs (default: build them into the user's cache, "
+                        "~/.cache/formation-cosim/)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
 
 
