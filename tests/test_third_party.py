@@ -418,13 +418,14 @@ def test_7_a_truncated_fmu_is_refused(tmp_path, capsys, fmu):
 
 
 # 8 ------------------------------------------------------------------------------------
-@pytest.mark.parametrize("md,message,code", [
+@pytest.mark.parametrize("md,message,run_code", [
     (dict(fmi_version="1.0"), "FMI 1.0; this master runs FMI 2.0 and 3.0 co-simulation FMUs", 2),
     (dict(cosim=False), "a model-exchange FMU without co-simulation", 2),
+    # refused input for the checks (exit 2); a run that starts it fails as a run (exit 1)
     (dict(guid="{not-the-guid}"), "fmi2Instantiate failed: fmi2Instantiate: wrong GUID", 1),
 ])
 def test_8_validate_run_and_export_refuse_the_same_fmus_with_the_same_line(
-        tmp_path, capsys, md, message, code):
+        tmp_path, capsys, md, message, run_code):
     typed_fmu(tmp_path, **md)
     net = Network(name="one")
     net.add("A", "typed.fmu")
@@ -434,7 +435,7 @@ def test_8_validate_run_and_export_refuse_the_same_fmus_with_the_same_line(
     for args in (["validate", toml], ["export-ssp", toml, tmp_path / "x.ssp"],
                  ["run", toml, "--out", tmp_path / "o", "--quiet"]):
         got, _, err = run_cli(capsys, *args)
-        assert got == code and message in err, err
+        assert got == (run_code if args[0] == "run" else 2) and message in err, err
         lines.append([x for x in err.splitlines() if x.startswith("formation-cosim: error")])
     assert lines[0] == lines[1] == lines[2] and len(lines[0]) == 1
     assert not (tmp_path / "x.ssp").exists()
@@ -590,7 +591,7 @@ def test_an_fmu_logs_safely_after_fmpy_simulated_another_in_the_same_process(tmp
     toml = tmp_path / "one.toml"
     save_toml(net, toml)
     code, _, err = run_cli(capsys, "validate", toml)
-    assert code == 1 and "wrong GUID" in err, err
+    assert code == 2 and "wrong GUID" in err, err
     assert spied == [] and len(spies) == 200
 
 

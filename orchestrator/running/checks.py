@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Iterator, Optional
 
+from ..errors import NetworkError, SimulationError
 from ..fmi.units import FmuCache, fmu_unit, resolve_fmu
 from ..networks.network import Network
 from .master import interfaces_of
@@ -28,10 +29,14 @@ class Checked:
 
 
 def probe(path: Path, cache: FmuCache, name: str = "probe") -> None:
-    """Load the FMU's library, instantiate it and free it: what ``run`` does first."""
+    """Load the FMU's library, instantiate it and free it: what ``run`` does first. An
+    FMU that will not start (a GUID that does not match its library ...) is refused
+    input here, ``NetworkError`` (exit 2), as every other refusal of a check."""
     unit = fmu_unit(name, path, cache)
     try:
         unit.instantiate(0.0, 1.0)
+    except SimulationError as exc:
+        raise NetworkError(str(exc)) from None
     finally:
         unit.close()
 
