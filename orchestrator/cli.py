@@ -150,17 +150,21 @@ def cmd_compare(args) -> int:
 def default_out_dir(net, args, root: Path = Path("results")) -> Path:
     """A fresh folder under ``results/`` for a run without ``--out``: the network's name
     in a safe form (it names the controller for the presets, and ``--controller`` is
-    added for files), a short digest of every option that changes the result
+    added for files), each ``--swap``'s instance and block (``-j_ctrl-PdFollower``: the
+    name says the controller that ran), a short digest of every option that changes the result
     (``--swap``, ``--set``, ``--stop``, ``--step``, ``--backend``, ``--stepping``,
     ``--limit`` ...) when one is given, and ``-2``, ``-3`` ... when that folder holds
     an earlier run. The folder is created here, so two runs never share one."""
     import hashlib
     import json
-    from .batch.engine import safe_name
+    from .batch.engine import block_label, safe_name
     name = net.name
     controller = getattr(args, "controller", None)
     if controller and not name.endswith(f"-{controller}"):
         name = f"{name}-{controller}"
+    for text in getattr(args, "swap", None) or []:
+        inst, ref = parse_swap(text)
+        name = f"{name}-{inst}-{block_label(ref)}"
     base = safe_name(name)
     changes = {k: getattr(args, k, None) for k in
                ("swap", "set", "stop", "step", "backend", "stepping", "limit", "on_limit",

@@ -48,7 +48,19 @@ def test_the_digest_names_what_changed(tmp_path, monkeypatch):
     two = default_out_dir(preset("kinematic"), ns(swap=["k_ctrl=Sbsmc"], set=None, stop=None))
     assert plain.name == "kinematic-afsbsmc"
     assert len({one.name, two.name, plain.name}) == 3
-    assert one.name.startswith("kinematic-afsbsmc-") and len(one.name) == len(plain.name) + 7
+    assert one.name.startswith("kinematic-afsbsmc-j_ctrl-Sbsmc-")
+
+
+def test_a_run_with_a_swapped_controller_is_named_after_the_controller_that_ran(
+        tmp_path, monkeypatch):
+    from orchestrator.cli import default_out_dir
+    from orchestrator.formation.builder import preset
+    monkeypatch.chdir(tmp_path)
+    args = argparse.Namespace(swap=["j_ctrl=my.py:PdFollower"], set=None, stop=None)
+    out = default_out_dir(preset("kinematic"), args)
+    assert out.name.startswith("kinematic-afsbsmc-j_ctrl-PdFollower-")
+    fmu = default_out_dir(preset("kinematic"), argparse.Namespace(swap=["j_ctrl=../x/Pd.fmu"]))
+    assert fmu.name.startswith("kinematic-afsbsmc-j_ctrl-Pd-")
 
 
 def test_a_hostile_network_name_stays_under_results(tmp_path, monkeypatch):

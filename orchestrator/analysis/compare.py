@@ -119,12 +119,12 @@ def _one_run(task: dict) -> dict:
 def _labels(controllers: Sequence[str]) -> Dict[str, str]:
     """Label -> block reference of each controller the user named."""
     from blocks import BlockError, registry
+    from ..batch.engine import block_label
     out: Dict[str, str] = {}
     for text in controllers:
         try:
             ref = registry.controller_ref(text.strip())
-            label = (registry.fmu_name(ref) if registry.is_block_ref(ref)
-                     else Path(ref).stem)
+            label = block_label(ref)
             if registry.is_block_ref(ref):
                 role = role_of(ref)
                 if role != "controller":

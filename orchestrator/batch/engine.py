@@ -30,10 +30,13 @@ from typing import Callable, Dict, Iterable, List, Optional, Sequence
 
 import numpy as np
 
+from blocks import registry
+
 from ..running.observers import Observer, RunInfo
 from .pools import Pool
 
-__all__ = ["run_many", "Done", "run_one", "OneRun", "Columns", "safe_name", "GRACE"]
+__all__ = ["run_many", "Done", "run_one", "OneRun", "Columns", "safe_name", "block_label",
+           "GRACE"]
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +49,13 @@ def safe_name(name: str, fallback: str = "network") -> str:
     ``_.-`` becomes ``_``, leading and trailing ``._-`` go, at most 80 characters; so
     ``../../x`` is ``x`` and no name leaves the folder it is made in."""
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", str(name)).strip("._-")[:80] or fallback
+
+
+def block_label(ref: str) -> str:
+    """What a folder or a legend calls the block reference ``ref``: its class (the
+    FMU's name: ``Sbsmc``, ``PdFollower`` of ``my.py:PdFollower``), or the stem of an
+    ``.fmu`` file."""
+    return registry.fmu_name(ref) if registry.is_block_ref(ref) else Path(ref).stem
 
 
 # -- one run ---------------------------------------------------------------------------
