@@ -36,6 +36,7 @@ from typing import Dict, List, Optional, Tuple
 
 from . import Block, BlockError
 from .checks import check_block_class
+from .names import did_you_mean
 
 __all__ = ["ROLES", "BUILTIN", "ENTRY_POINT_GROUP", "PAPER_CONTROLLERS", "Entry",
            "BlockSource", "builtin_names", "is_builtin", "get", "entry", "names_with_role",
@@ -294,4 +295,5 @@ def controller_ref(text: str) -> str:
     if text in BUILTIN or is_block_ref(text) or str(text).lower().endswith(".fmu"):
         return text
     raise BlockError(f"unknown controller {text!r}: use one of {', '.join(keys)}, "
-                     "path/to/file.py:Class, package.module:Class or an .fmu file")
+                     "path/to/file.py:Class, package.module:Class or an .fmu file"
+                     f"{did_you_mean(text, [*BUILTIN, *keys])}")

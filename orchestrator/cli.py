@@ -15,6 +15,8 @@ from typing import List, Optional
 
 # Each sub-command imports what it needs inside its function, so that the start-up of
 # every command (and --help) loads neither numpy nor the blocks nor the FMI layer.
+from blocks.names import did_you_mean
+
 from .errors import NetworkError, OrchestratorError, RunInterrupted, SimulationError
 from .formation.load import load_network
 
@@ -101,7 +103,7 @@ def _apply_options(net, args):
         inst, param, value = parse_set(s)
         if inst not in net.blocks:
             raise NetworkError(f"--set {s}: unknown instance {inst!r}; the instances are "
-                               f"{', '.join(net.blocks)}")
+                               f"{', '.join(net.blocks)}{did_you_mean(inst, net.blocks)}")
         net.blocks[inst].parameters[param] = value
     net.check_structure()
     return net
@@ -355,6 +357,18 @@ FMU_DIR_HELP = ("folder of built FMUs (default: build them into the user's cache
                 "~/.cache/formation-cosim/)")
 
 
+def controller_option(p) -> None:
+    """``--controller``, as ``run``, ``expand`` and the other commands of a formation
+    take it (``registry.controller_ref``)."""
+    from blocks import registry
+    p.add_argument("--controller", metavar="CONTROLLER",
+                   help="the followers' controller block: "
+                        f"{', '.join(registry.controller_keys())} (sbsmc: sign "
+                        "switching; afsbsmc: adaptive fuzzy switching, the presets' "
+                        "default) or a block reference (FILE.py:Class, "
+                        "package.module:Class)")
+
+
 def run_choices(p, said: str = "") -> None:
     """``--algebraic-loops`` and ``--stepping``, whose defaults are the network's own
     (``Network.run_choice``)."""
@@ -372,13 +386,37 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusal of a command, an option or a choice ends in the
+    closest name (``blocks.names``): ``rn`` -> ``run``, ``--stpo`` -> ``--stop``."""
+
+    def _check_value(self, action, value):
+        if action.choices is not None and value not in action.choices:
+            choices = ", ".join(map(repr, action.choices))
+            raise argparse.ArgumentError(action, f"invalid choice: {value!r} (choose from "
+                                         f"{choices}){did_you_mean(value, action.choices)}")
+
+    def parse_args(self, args=None, namespace=None):
+        args, extras = self.parse_known_args(args, namespace)
+        if extras:
+            options = list(self._option_string_actions)
+            command = getattr(args, "command", None)
+            for action in self._actions:
+                if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+                    options += list(action.choices[command]._option_string_actions)
+            hint = next((h for h in (did_you_mean(x.split("=")[0], options)
+                                      for x in extras if x.startswith("--")) if h), "")
+            self.error(f"unrecognized arguments: {' '.join(extras)}{hint}")
+        return args
+
+
 def build_parser() -> argparse.ArgumentParser:
     from controllers import paper      # the paper's experiment (about 13 ms, with numpy)
-    ap = argparse.ArgumentParser(prog="formation-cosim", description=__doc__.split("\n\n")[0],
-                                 epilog=PRESETS_HELP + " Results go to results/ under "
-                                 "the current folder unless --out says otherwise; the "
-                                 "documentation is in docs/ (math.md, scenario.md, "
-                                 "networks.md ...).")
+    ap = Parser(prog="formation-cosim", description=__doc__.split("\n\n")[0],
+                epilog=PRESETS_HELP + " Results go to results/ under "
+                "the current folder unless --out says otherwise; the "
+                "documentation is in docs/ (math.md, scenario.md, "
+                "networks.md ...).")
     ap.add_argument("-v", "--verbose", action="store_true", help="log FMU messages and steps")
     ap.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -430,13 +468,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--stop", "--stop-time", dest="stop", type=float, help="stop time [s]")
         p.add_argument("--step", "--step-size", dest="step", type=float,
                        help="communication step [s]")
-        from blocks import registry
-        p.add_argument("--controller", metavar="CONTROLLER",
-                       help="the followers' controller block: "
-                            f"{', '.join(registry.controller_keys())} (sbsmc: sign "
-                            "switching; afsbsmc: adaptive fuzzy switching, the presets' "
-                            "default) or a block reference (FILE.py:Class, "
-                            "package.module:Class)")
+        controller_option(p)
         p.add_argument("--swap", action="append", metavar="INSTANCE=FMU",
                        help="replace one block, e.g. j_ctrl=Sbsmc (repeatable)")
         p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
@@ -575,8 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True, metavar="NET.toml|NET.ssp",
                    help="the network file to write: .toml (a network with its blocks and "
                         "wires) or .ssp (an SSP 1.0 archive with the FMUs)")
-    e.add_argument("--controller", choices=["sbsmc", "afsbsmc"],
-                   help="the followers' controller block")
+    controller_option(e)
     e.add_argument("--fmu-dir", type=Path, default=None,
                    help="for .ssp: " + FMU_DIR_HELP)
     e.add_argument("--force", action="store_true", help="overwrite an existing file")

@@ -240,3 +240,60 @@ def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
     for r in started:
         _, rows = read_csv(out / r["csv"])
         assert len(rows) >= 1
+
+
+# -- issue 26: one recording definition, figures when stopped, one file mode ------------
+def test_paper_csvs_are_what_run_records_with_the_zoom_window_whole(tmp_path):
+    from orchestrator.formation.reader import READER_EVERY, reader_columns
+    s = run_paper(tmp_path / "p", stop=22.0, t_settle=20.0, quiet=True, backend="inprocess",
+                  animation="none")
+    full = run_paper(tmp_path / "all", stop=22.0, t_settle=20.0, quiet=True,
+                     backend="inprocess", animation="none", record="all")
+    info = json.loads((tmp_path / "p" / s["runs"][0]["folder"] / "formation.json").read_text())
+    for r, a in zip(s["runs"], full["runs"]):
+        names, rows = read_csv(tmp_path / "p" / r["csv"])
+        all_names, _ = read_csv(tmp_path / "all" / a["csv"])
+        assert list(names[1:]) == reader_columns(info, all_names[1:])
+        t = rows[:, 0]
+        inside = t[(t >= 20.0) & (t <= 20.5)]
+        assert len(inside) == 101                       # every step of the zoom window
+        assert np.allclose(np.diff(t[t < 19.9]), READER_EVERY * 0.005)
+        assert r["rms"] == a["rms"] and r["chattering"] == a["chattering"]
+
+
+def test_an_interrupted_paper_writes_the_figures_of_what_ran(tmp_path):
+    out = tmp_path / "p"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "paper", "--out", str(out),
+                             "--stop", "4000", "--jobs", "2", "--animation", "none",
+                             "--backend", "inprocess"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(out.glob("runs/*/results.csv")) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 143, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["figures"], s["problems"]
+    for name in s["figures"]:
+        assert (out / name).read_bytes()[:8] == PNG
+    assert any(n.startswith("fig4_") for n in s["figures"])
+    assert not list(out.glob("animation_*"))
+
+
+def test_every_file_paper_writes_has_the_umasks_mode(tmp_path):
+    old = os.umask(0o027)
+    try:
+        run_paper(tmp_path / "p", stop=0.5, t_settle=0.2, quiet=True, backend="inprocess",
+                  animation="none")
+    finally:
+        os.umask(old)
+    modes = {p.relative_to(tmp_path).as_posix(): p.stat().st_mode & 0o777
+             for p in (tmp_path / "p").rglob("*") if p.is_file()}
+    assert "p/summary.json" in modes and "p/runs/kinematic-sbsmc/results.csv" in modes
+    assert set(modes.values()) == {0o640}, modes

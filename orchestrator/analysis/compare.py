@@ -25,6 +25,8 @@ from typing import Dict, List, Optional, Sequence
 
 import numpy as np
 
+from blocks.names import did_you_mean
+
 from ..errors import NetworkError, RunInterrupted
 from ..formation.metrics import T_SETTLE, chattering, rms
 from ..formation.roles import formation_of, role_of
@@ -99,7 +101,7 @@ def _one_run(task: dict) -> dict:
     started = time.perf_counter()
     one = run_one(net, Path(task["out"]) / task["folder"],
                   options=RunOptions(backend="fmu", progress=step_reporter(task["index"])),
-                  output=record_options(info), t_settle=task["t_settle"],
+                  output=record_options(), t_settle=task["t_settle"],
                   force=task["force"], keep=need, files={FORMATION_FILE: formation_json(info)})
     s = one.summary or {}
     run = {"controller": task["label"], "block": task["block"], "scenario": task["scenario"],
@@ -167,7 +169,7 @@ def run_compare(out: Path, controllers: Optional[Sequence[str]] = None,
     for s in scenarios:
         if s not in PRESETS:
             raise NetworkError(f"compare --scenarios: unknown scenario {s!r}; the scenarios "
-                               f"are {', '.join(PRESETS)}")
+                               f"are {', '.join(PRESETS)}{did_you_mean(s, PRESETS)}")
     if not (stop > 0 and step > 0 and np.isfinite(stop) and np.isfinite(step)):
         raise NetworkError(f"compare: --stop {stop} and --step {step} must be positive")
     if not 0.0 <= t_settle < stop:

@@ -7,12 +7,15 @@ at most one per core and one per run, with one progress display over all of them
 output folder is locked for the whole job, so a second ``paper`` into it is refused
 while the first runs. Each run is written as ``formation-cosim run`` writes one, into
 ``runs/SCENARIO-CONTROLLER/`` (readable by ``formation-cosim plot`` and ``animate``):
-streamed to disk, its metrics from every row, and by default only the columns the
-figures and the animation use, every ``RECORD_EVERY``-th row (``record="all"``: every
-output at every step).
+streamed to disk, its metrics from every row, and by default what ``run`` records by
+default (``formation.reader``: the columns a reader uses, every ``READER_EVERY``-th row,
+and every row of the zoom window from ``t_settle``, so that the velocity zooms drawn
+from the CSVs show the chattering at the step itself; ``record="all"``: every output at
+every step).
 
 Ctrl-C or SIGTERM stops the workers at a step boundary; the runs finished and the rows
-computed so far are kept, and the tables and figures are made of what exists. A run
+computed so far are kept, and the tables and figures are made of what exists (the
+animations are left out). A run
 that fails (a divergence, a NaN), a chattering window past the end, or an interruption
 ends in one line and a non-zero exit, after everything has been written.
 """
@@ -31,16 +34,16 @@ from blocks import registry as _registry
 
 from ..errors import OrchestratorError, RunInterrupted, SimulationError
 from ..formation.metrics import T_SETTLE
+from ..formation.reader import READER_EVERY, reader_wanted
 
 __all__ = ["run_paper", "tables_markdown", "PAPER_TABLES", "SCENARIOS", "CONTROLLER_RUNS",
-           "RECORD_EVERY", "figure_columns", "record_options"]
+           "record_options"]
 
 log = logging.getLogger(__name__)
 
 SCENARIOS = ("kinematic", "disturbed")
 #: the paper's two controllers, as ``--controller`` keys (from the registry)
 CONTROLLER_RUNS = tuple(n.lower() for n in _registry.PAPER_CONTROLLERS)
-RECORD_EVERY = 10          # rows: 0.05 s at the paper's h = 0.005 s
 
 #: The paper's Tables 2 and 3 (RMS of the formation errors; docs/scenario.md).
 PAPER_TABLES = {
@@ -57,30 +60,15 @@ TITLES = {"kinematic": "pure kinematic", "disturbed": "kinematic with disturbanc
 NUMBERS = {"kinematic": (4, 5, 6), "disturbed": (7, 8, 9)}
 
 
-def figure_columns(formation: dict, columns: Optional[List[str]] = None) -> List[str]:
-    """The recorded columns the figures and the animation use: the reference's and
-    every robot's pose, each controller's ``v, omega, e_L, e_Psi, guard_hits``; of
-    ``columns`` those it has (all without)."""
-    want = [f"{formation['reference']}.{v}" for v in ("x", "y")]
-    robots = [formation["leader"], *formation["followers"]]
-    want += [f"{r}.{v}" for r in robots for v in ("x", "y", "theta")]
-    want += [f"{formation['controllers'][r]}.{v}" for r in robots
-             for v in ("v", "omega", "e_L", "e_Psi", "guard_hits")]
-    return want if columns is None else [c for c in want if c in columns]
-
-
 # ------------------------------------------------------------------------- workers
 
-def record_options(formation: dict, record: str = "figures"):
+def record_options(record: str = "figures"):
     """What each run of ``paper`` and ``compare`` writes (``running.job.OutputOptions``):
-    ``record="figures"``: the figures' columns, every ``RECORD_EVERY``-th row (and the
-    last); ``"all"``: every output at every step. The guard counters are taken by a
-    pattern, so a controller without one is recorded all the same."""
+    ``record="figures"``: what ``run`` records by default (``formation.reader``: the
+    reader's columns, every ``READER_EVERY``-th row and the last, every row of the zoom
+    window); ``"all"``: every output at every step."""
     from ..running.job import OutputOptions
-    if record == "all":
-        return OutputOptions()
-    want = [c for c in figure_columns(formation) if not c.endswith(".guard_hits")]
-    return OutputOptions(variables=want + ["*.guard_hits"], interval=RECORD_EVERY)
+    return OutputOptions(record="all" if record == "all" else "reader")
 
 
 def _one_run(task: dict) -> dict:
@@ -103,8 +91,8 @@ def _one_run(task: dict) -> dict:
     options = RunOptions(backend=task["backend"], fmu_dir=task["fmu_dir"],
                          progress=step_reporter(task["index"]))
     one = run_one(net, Path(task["out"]) / base["folder"], options=options,
-                  output=record_options(info, task["record"]), t_settle=task["t_settle"],
-                  force=task["force"], keep=figure_columns(info),
+                  output=record_options(task["record"]), t_settle=task["t_settle"],
+                  force=task["force"], keep=reader_wanted(info),
                   files={FORMATION_FILE: formation_json(info)})
     if one.summary is None:                  # refused before the first row
         if one.interrupted:
@@ -202,11 +190,10 @@ def run_paper(out: Path, stop: float = 160.0, step: float = 0.005, force: bool =
         if signum is None and any(r.get("interrupted") for r in results):
             signum = signal.SIGINT                 # Ctrl-C reached a worker only
         summary = _summarize(results, out, stop, step, t_settle, backend, record)
-        if signum is None:
-            summary["figures"] = _figures(results, out, fmt, stop, t_settle)
-            if animation != "none":
-                summary["animations"], signum = _animations(results, out, stop, animation,
-                                                            jobs)
+        # the figures of what exists, stopped or not (as the tables); not the animations
+        summary["figures"] = _figures(results, out, fmt, stop, t_settle)
+        if signum is None and animation != "none":
+            summary["animations"], signum = _animations(results, out, stop, animation, jobs)
         summary["wall_s_total"] = round(time.perf_counter() - started, 3)
         summary["problems"] = _problems(summary, signum)
         folder.write_json("summary.json", summary)
@@ -256,7 +243,7 @@ def _summarize(results, out, stop, step, t_settle, backend, record) -> dict:
     return {"runs": runs, "paper": PAPER_TABLES, "t_settle": t_settle,
             "experiment": {"start": 0.0, "stop": stop, "step": step},
             "backend": backend, "figures": [], "animations": [],
-            "record": {"mode": record, "every": 1 if record == "all" else RECORD_EVERY}}
+            "record": {"mode": record, "every": 1 if record == "all" else READER_EVERY}}
 
 
 def _run_data(results, scen) -> list:
@@ -305,7 +292,7 @@ def _animations(results, out: Path, stop: float, kind: str, jobs: int):
         runs = _run_data(results, scen)
         if not runs:
             continue
-        thin = [{"data": {k: v[::RECORD_EVERY] if len(v) > 2 * RECORD_EVERY else v
+        thin = [{"data": {k: v[::READER_EVERY] if len(v) > 2 * READER_EVERY else v
                           for k, v in r.columns.items()},
                  "formation": r.formation, "label": r.label, "stop": r.stop} for r in runs]
         span = max(r.t_end for r in runs)
@@ -460,7 +447,8 @@ def tables_markdown(summary: dict) -> str:
               "and `animate` read them), Figures 4-9 and one animation per scenario. "
               + ("The CSVs keep every output at every step (--record all)."
                  if rec.get("mode") == "all" else
-                 f"The CSVs keep the columns the figures use, every {rec.get('every', RECORD_EVERY)}th "
-                 "row (the metrics above use every row; --record all keeps everything)."),
+                 f"The CSVs keep the columns a reader uses, every {rec.get('every', READER_EVERY)}th "
+                 "row and every row of the zoom window (the metrics above use every row; "
+                 "--record all keeps everything)."),
               ""]
     return "\n".join(lines)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Optional
 
 from blocks import BlockError, registry
+from blocks.names import did_you_mean
 
 from ..errors import NetworkError
 from .archive import split_member
@@ -66,7 +67,7 @@ def _resolve(fmu, fmu_dir, where, cache, base) -> Path:
         known = ", ".join(BUILTIN_BLOCKS)
         raise NetworkError(f"{where}: unknown FMU {fmu!r}: no such file{resolved}. Use a "
                            f"built-in block ({known}) or the path to an .fmu file (in a network "
-                           "file: relative to its folder)")
+                           f"file: relative to its folder){did_you_mean(fmu, BUILTIN_BLOCKS)}")
     return path
 
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Dict, List, Optional, Sequence, Tuple
 
 from blocks import BlockError, registry
+from blocks.names import did_you_mean
 from controllers import DISTURBANCE_PRESETS, FOLLOWER_GAINS, LEADER_GAINS, schedule_parameters
 from controllers import paper
 from controllers.geometry import reference_point
@@ -234,7 +235,8 @@ def preset(name: str, controller: str = "afsbsmc") -> Network:
     reading of eq. 45) and ``disturbed-as-printed``; ``controller`` (a key of
     ``CONTROLLERS`` or any block reference) in the followers' slots."""
     if name not in PRESETS:
-        raise NetworkError(f"unknown preset {name!r}; the presets are {', '.join(PRESETS)}")
+        raise NetworkError(f"unknown preset {name!r}; the presets are {', '.join(PRESETS)}"
+                           f"{did_you_mean(name, PRESETS)}")
     try:
         fmu = registry.controller_ref(controller)
     except BlockError as exc:
@@ -276,7 +278,7 @@ def swap(net: Network, instance: str, fmu: str, fmu_dir=None) -> SwapReport:
     where = f"--swap {instance}={fmu}"
     if instance not in net.blocks:
         raise NetworkError(f"{where}: unknown instance {instance!r}; the instances are "
-                           f"{', '.join(net.blocks)}")
+                           f"{', '.join(net.blocks)}{did_you_mean(instance, net.blocks)}")
     new = ports(fmu, fmu_dir)
     wired_in = sorted({c.dst.split(".", 1)[1] for c in net.connections
                        if c.dst.split(".", 1)[0] == instance})

@@ -58,6 +58,7 @@ import re
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
+from blocks.names import did_you_mean
 from controllers import DISTURBANCE_PRESETS
 from controllers.avoidance import SLOTS, obstacle_parameters
 from controllers.link import CHANNELS
@@ -381,10 +382,11 @@ def load_preset(name: str, controller: Optional[str] = None) -> Network:
     """A formation file shipped with the package, named ``NAME-CONTROLLER`` as the
     paper's presets are (``kinematic-afsbsmc``)."""
     if name not in PRESET_FILES:
-        raise NetworkError(f"unknown preset {name!r}; the presets are {', '.join(PRESET_FILES)}")
+        raise NetworkError(f"unknown preset {name!r}; the presets are {', '.join(PRESET_FILES)}"
+                           f"{did_you_mean(name, PRESET_FILES)}")
     if controller is not None and controller not in CONTROLLERS:
         raise NetworkError(f"unknown controller {controller!r}: use "
-                           f"{' or '.join(CONTROLLERS)}")
+                           f"{' or '.join(CONTROLLERS)}{did_you_mean(controller, CONTROLLERS)}")
     net = load_formation(PRESET_FILES[name], controller and CONTROLLERS[controller])
     follower = controller or {v: k for k, v in CONTROLLERS.items()}.get(
         _follower_block(net), "custom")
@@ -412,12 +414,17 @@ def obstacles_of(net: Network) -> List[Tuple[float, float, float]]:
 def expand(source: str, out: Path, controller: Optional[str] = None,
            fmu_dir: Optional[Path] = None, force: bool = False) -> Network:
     """Write the network of a formation file (or of a preset) to ``out``: a ``.toml``
-    network of blocks and wires, or an ``.ssp`` archive with the FMUs."""
+    network of blocks and wires, or an ``.ssp`` archive with the FMUs. ``controller``
+    is what ``run --controller`` takes: a key (``sbsmc`` ...) or any block reference."""
+    from .load import load_network          # load.py imports this module
     out = Path(out)
-    if source in PRESET_FILES:
-        net = load_preset(source, controller)
-    else:
-        net = load_formation(Path(source), controller and CONTROLLERS.get(controller, controller))
+    if source not in PRESET_FILES and Path(source).suffix.lower() != ".toml":
+        raise NetworkError(f"{source!r}: not a preset ({', '.join(PRESET_FILES)}) nor a "
+                           f"formation file (.toml){did_you_mean(source, PRESET_FILES)}")
+    net = load_network(source, controller)  # --controller as run takes it
+    if formation_of(net) is None:
+        raise NetworkError(f"{source}: not a formation file (no [[robots]]); expand writes "
+                           "the network of a formation file or a preset")
     suffix = out.suffix.lower()
     if suffix == ".ssp":
         export_ssp(net, out, fmu_dir=fmu_dir, force=force)

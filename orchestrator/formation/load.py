@@ -26,6 +26,7 @@ def load_network(arg: str, controller: Optional[str] = None, *,
     # imported here, not at the top: the CLI imports this module at its start-up, and
     # these load the blocks, the controllers and the plants
     from blocks import BlockError, registry
+    from blocks.names import did_you_mean
     from ..networks.network import load_toml, read_toml
     from ..networks.osp import OSP_FILE, is_osp, load_osp
     from ..networks.single_fmu import fmu_network, is_fmu
@@ -61,7 +62,7 @@ def load_network(arg: str, controller: Optional[str] = None, *,
     else:
         raise NetworkError(f"{arg!r}: not a preset ({', '.join(PRESETS)}), a .toml network "
                            f"file, an .ssp archive, an .ssd, a folder holding {SSD_NAME}, "
-                           f"an {OSP_FILE} nor an .fmu")
+                           f"an {OSP_FILE} nor an .fmu{did_you_mean(arg, PRESETS)}")
     if ref is not None and (key is None or not (arg in PRESETS or formation)):
         form = formation_of(net)
         if form is None:

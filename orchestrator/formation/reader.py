@@ -25,7 +25,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ["reader_columns", "READER_EVERY", "ZOOM_WIDTH",
+__all__ = ["reader_columns", "reader_wanted", "READER_EVERY", "ZOOM_WIDTH",
            "POSE", "CONTROLLER_OUTPUTS", "zoom_start", "whole_window", "recording",
            "thinning", "thinning_note"]
 
@@ -39,16 +39,24 @@ CONTROLLER_OUTPUTS = ("v", "omega", "e_L", "e_Psi", "sigma1", "sigma2", "sigma_s
                       "sigma_star2", "guard_hits")
 
 
+def reader_wanted(info: dict) -> List[str]:
+    """Every column name a reader would use of the formation ``info``
+    (``roles.formation_info``'s), whether the run has it or not."""
+    robots = [info["leader"], *info["followers"]]
+    want = [f"{info['reference']}.{v}" for v in POSE]
+    want += [f"{r}.{v}" for r in robots for v in POSE]
+    # the block that drives each robot (an avoidance layer, say) and its controller
+    # ROBOT_ctrl, whose errors the metrics read
+    ctrl = dict.fromkeys(c for r in robots for c in (info["controllers"].get(r), f"{r}_ctrl")
+                         if c)
+    want += [f"{c}.{v}" for c in ctrl for v in CONTROLLER_OUTPUTS]
+    return list(dict.fromkeys(want))
+
+
 def reader_columns(info: dict, columns: Sequence[str]) -> List[str]:
     """The columns of ``columns`` a reader uses (see the module), in the run's order;
     ``info`` is ``roles.formation_info``'s."""
-    robots = [info["leader"], *info["followers"]]
-    want = {f"{info['reference']}.{v}" for v in POSE}
-    want.update(f"{r}.{v}" for r in robots for v in POSE)
-    # the block that drives each robot (an avoidance layer, say) and its controller
-    # ROBOT_ctrl, whose errors the metrics read
-    ctrl = {c for r in robots for c in (info["controllers"].get(r), f"{r}_ctrl") if c}
-    want.update(f"{c}.{v}" for c in ctrl for v in CONTROLLER_OUTPUTS)
+    want = set(reader_wanted(info))
     return [c for c in columns if c in want]
 
 
