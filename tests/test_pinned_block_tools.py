@@ -331,15 +331,15 @@ def test_the_role_of_a_user_block_from_its_attribute_or_its_ports(tmp_path):
 
 
 def test_colours_paper_two_then_the_palette_in_registry_order_then_the_users():
-    assert controller_colors() == {"Sbsmc": "black", "Afsbsmc": "tab:red", "DesaiFl": "tab:blue",
-                                 "SbsmcSat": "tab:orange", "SuperTwisting": "tab:purple"}
+    assert controller_colors() == {"Sbsmc": "black", "Afsbsmc": "tab:red", "DesaiFl": "navy",
+                                 "SbsmcSat": "magenta", "SuperTwisting": "gold"}
     assert controller_colors(["mine.py:A", "Afsbsmc", "SuperTwisting", "mine.py:B"]) == {
-        "mine.py:A": "tab:brown", "Afsbsmc": "tab:red", "SuperTwisting": "tab:purple",
-        "mine.py:B": "tab:pink"}
+        "mine.py:A": "lime", "Afsbsmc": "tab:red", "SuperTwisting": "gold",
+        "mine.py:B": "darkviolet"}
     many = [f"u{k}.py:C" for k in range(7)]
     got = controller_colors(many)
-    assert [got[n] for n in many] == ["tab:brown", "tab:pink", "tab:olive", "tab:cyan",
-                                      "tab:gray", "tab:blue", "tab:orange"]   # wraps round
+    assert [got[n] for n in many] == ["lime", "darkviolet", "maroon", "navy", "magenta",
+                                      "gold", "lime"]   # wraps round
 
 
 # -- templates ---------------------------------------------------------------------------

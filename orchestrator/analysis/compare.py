@@ -260,39 +260,76 @@ def compare_markdown(summary: dict) -> str:
                   f"{_fmt(m['settling_time'], '.2f') if m['settling_time'] is not None else 'not settled'} | "
                   f"{r['status']} |")
         lines.append("")
-    lines.append(f"Trade-off figure: `{summary.get('figure', '')}` (mean RMS error against "
-                 "chattering, one point per controller and scenario).")
+    lines.append(f"Trade-off figure: `{summary.get('figure', '')}` (the followers' mean RMS "
+                 "of e_L against the chattering of v, and of e_Psi against that of omega; one "
+                 "point per controller and scenario).")
     lines.append("")
     return "\n".join(lines)
 
 
-def _tradeoff_figure(runs: List[dict], path: Path) -> Path:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from blocks import registry
-    labels = list(dict.fromkeys(r["controller"] for r in runs))
-    colors = controller_colors(labels)
-    markers = {"kinematic": "o", "disturbed": "s", "disturbed-as-printed": "^"}
-    fig, ax = plt.subplots(figsize=(7.5, 5.5))
+#: the trade-off's two panels, one unit per axis: (metric, error, x label, y label)
+TRADEOFF_PANELS = (
+    ("v", "L", "chattering: TV/s of v [m/s^2], followers' mean",
+     "RMS of e_L [m], followers' mean"),
+    ("omega", "Psi", "chattering: TV/s of omega [rad/s^2], followers' mean",
+     "RMS of e_Psi [rad], followers' mean"),
+)
+SCENARIO_MARKERS = {"kinematic": "o", "disturbed": "s", "disturbed-as-printed": "^"}
+
+
+def tradeoff_points(runs: List[dict], command: str, error: str) -> List[tuple]:
+    """``(controller, scenario, chattering, error)`` of each run with metrics: the
+    followers' mean TV/s of ``command`` (``v`` or ``omega``) and mean RMS of ``error``
+    (``L`` or ``Psi``); points a log axis cannot draw (not finite, not positive) left
+    out."""
+    out = []
     for r in runs:
         m = r["metrics"]
         if m is None:
             continue
-        x = m["mean_tv_per_s"]["v"] + m["mean_tv_per_s"]["omega"]
-        y = m["mean_rms"]
-        if not (np.isfinite(x) and np.isfinite(y) and x > 0 and y > 0):
-            continue
-        ax.scatter(x, y, color=colors[r["controller"]], marker=markers.get(r["scenario"], "D"),
-                   s=60, edgecolor="k", linewidth=0.5)
-        ax.annotate(f"{r['controller']} ({r['scenario']})", (x, y), fontsize=7,
-                    xytext=(4, 3), textcoords="offset points")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("chattering: TV/s of v + TV/s of omega, followers' mean")
-    ax.set_ylabel("mean RMS of e_L [m] and e_Psi [rad], followers j, k, l")
-    ax.set_title("Formation controllers: error against chattering")
-    ax.grid(True, which="both", alpha=0.3)
+        x = m["mean_tv_per_s"][command]
+        y = float(np.mean([e[error] for e in m["rms"].values()]))
+        if np.isfinite(x) and np.isfinite(y) and x > 0 and y > 0:
+            out.append((r["controller"], r["scenario"], x, y))
+    return out
+
+
+def _tradeoff_figure(runs: List[dict], path: Path) -> Path:
+    import matplotlib.pyplot as plt
+    fig = tradeoff_figure(runs)
     fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+def tradeoff_figure(runs: List[dict]):
+    """Error against chattering: one panel per unit (the distance error against the
+    chattering of v, the bearing error against that of omega), a point per controller
+    and scenario; the controller is the colour and the scenario the marker, both named
+    in the legend, so no label is printed over another."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    labels = list(dict.fromkeys(r["controller"] for r in runs))
+    colors = controller_colors(labels)
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 5.0))
+    for ax, (command, error, xlabel, ylabel) in zip(axes, TRADEOFF_PANELS):
+        for ctrl, scen, x, y in tradeoff_points(runs, command, error):
+            ax.scatter(x, y, color=colors[ctrl], marker=SCENARIO_MARKERS.get(scen, "D"),
+                       s=60, edgecolor="k", linewidth=0.5)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="both", alpha=0.3)
+    scenarios = list(dict.fromkeys(r["scenario"] for r in runs))
+    handles = [Line2D([], [], ls="", marker="o", color=colors[c], markeredgecolor="k",
+                      label=c) for c in labels]
+    handles += [Line2D([], [], ls="", marker=SCENARIO_MARKERS.get(s, "D"), color="w",
+                       markeredgecolor="k", label=s) for s in scenarios]
+    fig.legend(handles=handles, loc="lower center", ncol=min(len(handles), 5),
+               frameon=False, bbox_to_anchor=(0.5, -0.02))
+    fig.suptitle("Formation controllers: error against chattering")
+    fig.tight_layout(rect=(0, 0.08 + 0.04 * ((len(handles) - 1) // 5), 1, 1))
+    return fig

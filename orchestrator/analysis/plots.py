@@ -54,9 +54,11 @@ __all__ = ["RunData", "load_run", "formation_info", "formation_json", "write_for
 FORMATION_FILE = "formation.json"
 REFERENCE_COLOR = "tab:blue"
 LEADER_COLOR = "tab:green"
-#: followers' colours, in order; blue (the reference) and green (the leader) left out
-FOLLOWER_COLORS = ("tab:orange", "tab:purple", "tab:red", "tab:brown", "tab:pink",
-                   "tab:olive", "tab:cyan", "tab:gray")
+#: followers' colours, in order; blue (the reference) and green (the leader) left out,
+#: and red and black, the paper's controllers' (a zoom panel draws a robot's velocity in
+#: its controller's colour: robot l must not be AFSBSMC's red)
+FOLLOWER_COLORS = ("tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
+                   "tab:cyan", "tab:gray")
 GLYPH_SIZE = 0.16          # [m], the length of a robot's glyph
 
 
@@ -201,10 +203,11 @@ def robot_colors(robots: Sequence[str], leader: Optional[str] = None) -> Dict[st
     return out
 
 
-#: Controller colours: the paper's two as in its figures, then one per further controller.
+#: Controller colours: the paper's two as in its figures, then one per further controller,
+#: none of them a robot's or the reference's (``FOLLOWER_COLORS``: each at least 0.3 from
+#: every one of those in RGB, ``tests/test_plots.py``)
 _PAPER_COLORS = {"Sbsmc": "black", "Afsbsmc": "tab:red"}
-_PALETTE = ("tab:blue", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
-            "tab:cyan", "tab:gray")
+_PALETTE = ("navy", "magenta", "gold", "lime", "darkviolet", "maroon")
 
 
 def controller_colors(names: Optional[Sequence[str]] = None) -> Dict[str, str]:
