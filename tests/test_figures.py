@@ -79,3 +79,69 @@ def test_controller_colours_are_apart_from_every_robots_and_the_references():
     # robot l of the wedge is not AFSBSMC's red
     wedge = plots.robot_colors(["i", "j", "k", "l"], leader="i")
     assert plots.controller_colors(["Afsbsmc"])["Afsbsmc"] not in wedge.values()
+
+
+# -- a study's figures -------------------------------------------------------------------
+def _study_rows():
+    rows = []
+    for c in ("sbsmc", "afsbsmc"):
+        for k, a in enumerate((0.0, 0.1, 0.2, 0.3)):
+            failed = c == "sbsmc" and a == 0.3
+            never_settles = c == "afsbsmc" and a == 0.2     # finished, its metric NaN
+            rows.append({"controller": c, "disturbance.a_1": a,
+                         "status": "failed" if failed else "ok",
+                         "rms.mean.L": None if failed or never_settles else 0.02 + a / 10,
+                         "rms.mean.Psi": None if failed else 0.03,
+                         "chattering.followers.v.tv_per_s": None if failed else 0.1 + k,
+                         "chattering.followers.omega.tv_per_s": None if failed else 0.2})
+    return rows
+
+
+def _study():
+    from orchestrator.studies.spec import Factor, Study
+    return Study(base="disturbed", name="pulse", stop=1.0,
+                 factors=[Factor("controller", ("sbsmc", "afsbsmc")),
+                          Factor("disturbance.a_1", (0.0, 0.1, 0.2, 0.3))])
+
+
+def test_a_study_factor_axis_carries_the_unit_its_parameter_declares():
+    from orchestrator.formation.builder import preset
+    from orchestrator.studies.plots import factor_label
+    net = preset("disturbed")
+    assert factor_label(net, "disturbance.a_1") == "disturbance.a_1 [m/s]"
+    assert factor_label(net, "j.dx0") == "j.dx0 [m]"
+    assert factor_label(net, "followers.k1") == "followers.k1 [1/s]"
+    assert factor_label(net, "j.dtheta0") == "j.dtheta0 [rad]"
+    assert factor_label(net, "controller") == "controller"
+
+
+def test_a_study_draws_failed_runs_apart_counted_in_the_legend_not_at_zero_error(
+        tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+    from orchestrator.studies import plots as study_plots
+    figures = []
+    monkeypatch.setattr(study_plots, "_save", lambda fig, path: figures.append(fig) or path)
+    study_plots.study_figures(_study(), _study_rows(), tmp_path)
+    fig = figures[0]                                    # against-disturbance.a_1
+    try:
+        top, strip = fig.axes[0], fig.axes[len(fig.axes) // 2]
+        # no point of the error axes at y = 0: the failed run is in the strip below
+        for ax in fig.axes[:len(fig.axes) // 2]:
+            for line in ax.get_lines():
+                assert not np.any(np.asarray(line.get_ydata(), float) == 0.0)
+        crosses = [ln for ln in strip.get_lines() if ln.get_marker() == "x"]
+        assert [list(ln.get_xdata()) for ln in crosses] == [[0.3], []]
+        legend = [t.get_text() for t in top.get_legend().get_texts()]
+        assert legend == ["SBSMC (1 failed)", "AFSBSMC"]  # the NaN metric is no failure
+        assert top.get_xlabel() == "" and strip.get_xlabel() == "disturbance.a_1 [m/s]"
+    finally:
+        for f in figures:
+            plt.close(f)
+
+
+def test_a_study_figure_is_written_and_readable(tmp_path):
+    from orchestrator.studies.plots import study_figures
+    paths = study_figures(_study(), _study_rows(), tmp_path)
+    assert [p.name for p in paths] == ["against-disturbance.a_1.png", "tradeoff.png"]
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
