@@ -653,10 +653,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parallel processes (default and at most: the number of cores, "
                         "and at most 4, one per run)")
     p.add_argument("--record", choices=["figures", "all"], default="figures",
-                   help="what the runs' CSVs keep: figures (default: the columns the "
-                        "figures and the animation use, every 10th row; about 10 MB in "
-                        "all) or all (every output at every step, about 190 MB); the "
-                        "tables are computed from every row either way")
+                   help="what the runs' CSVs keep: figures (default: what run records "
+                        "by default, the columns a reader uses every 10th row and every "
+                        "row of the zoom window from --t-settle; about 14 MB in all) or "
+                        "all (every output at every step, about 190 MB); the tables are "
+                        "computed from every row either way")
     p.add_argument("--animation", choices=["gif", "mp4", "none"], default="gif",
                    help="one animation per scenario, both controllers side by side "
                         "(default gif; mp4 needs ffmpeg)")

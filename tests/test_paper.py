@@ -173,11 +173,12 @@ def test_default_output_is_small_and_has_the_animations(tmp_path, fmu_paths):
     out = tmp_path / "p"
     s = run_paper(out, stop=10.0, t_settle=5.0, quiet=True)
     runs = sum(f.stat().st_size for f in (out / "runs").rglob("*") if f.is_file())
-    assert runs * 16 < 12e6, runs            # under 12 MB of CSVs at 160 s
+    assert runs * 16 < 16e6, runs            # under 16 MB of CSVs at 160 s
     for r in s["runs"]:
         assert r["rows"] == 2001
         cols, rows = read_csv(out / r["csv"])
-        assert len(rows) == 201 and rows[-1, 0] == 10.0
+        # every 10th row, and every row of the zoom window [5, 5.5] s (90 more)
+        assert len(rows) == 201 + 90 and rows[-1, 0] == 10.0
     assert s["animations"] == ["animation_kinematic.gif", "animation_disturbed.gif"]
     from PIL import Image
     for name in s["animations"]:
