@@ -171,3 +171,56 @@ def test_a_process_ends_with_its_code_and_its_output_flushed(native, tmp_path):
                        text=True, timeout=60)
     assert (p.returncode, p.stdout, p.stderr) == (3, "out", "err")
     assert log.read_text() == "WARNING:t:logged\n"
+
+
+# -- did you mean (issue 26, item 5) ------------------------------------------------------
+@pytest.mark.parametrize("argv,hint", [
+    (["rn", "kinematic"], "did you mean 'run'?"),
+    (["run", "kinematc", "--stop", "0.1"], "did you mean 'kinematic'?"),
+    (["run", "kinematic", "--stpo", "0.1"], "did you mean '--stop'?"),
+    (["run", "kinematic", "--controller", "sbmsc", "--stop", "0.1"], "did you mean 'sbsmc'?"),
+    (["run", "kinematic", "--backend", "inproces"], "did you mean 'inprocess'?"),
+    (["run", "kinematic", "--swap", "j_ctrl=Sbmsc", "--stop", "0.1"], "did you mean 'Sbsmc'?"),
+    (["run", "kinematic", "--swap", "jctrl=Sbsmc", "--stop", "0.1"], "did you mean 'j_ctrl'?"),
+    (["run", "kinematic", "--set", "jctrl.k1=1", "--stop", "0.1"], "did you mean 'j_ctrl'?"),
+    (["expand", "kinematc", "--out", "x.toml"], "did you mean 'kinematic'?"),
+    (["compare", "--scenarios", "kinematc"], "did you mean 'kinematic'?"),
+])
+def test_a_mistyped_name_is_refused_with_the_closest_known_one(capsys, tmp_path, monkeypatch,
+                                                               argv, hint):
+    monkeypatch.chdir(tmp_path)
+    try:
+        code, _, err = run_cli(capsys, *argv)
+    except SystemExit as exc:                 # argparse's refusals end the process
+        code, err = exc.code, capsys.readouterr().err
+    assert code == 2 and hint in err.strip().splitlines()[-1], err
+    assert not (tmp_path / "results").exists()
+
+
+def test_a_name_far_from_every_known_one_gets_no_guess(capsys):
+    with pytest.raises(SystemExit):
+        main(["zzzzzz"])
+    assert "did you mean" not in capsys.readouterr().err
+
+
+def test_every_refusal_of_a_name_uses_the_one_helper():
+    from blocks.names import did_you_mean
+    assert did_you_mean("sbmsc", ["sbsmc", "afsbsmc"]) == "; did you mean 'sbsmc'?"
+    assert did_you_mean("RUN", ["run"]) == "; did you mean 'run'?"
+    assert did_you_mean("run", ["run"]) == ""
+
+
+# -- expand --controller takes what run --controller takes --------------------------------
+@pytest.mark.parametrize("controller,block", [
+    ("desaifl", "DesaiFl"), ("supertwisting", "SuperTwisting"),
+    ("examples/p_follower.py:PFollower", "p_follower.py:PFollower")])
+def test_expand_takes_every_controller_run_takes(capsys, tmp_path, controller, block):
+    root = Path(__file__).resolve().parent.parent
+    if ":" in controller:
+        controller = f"{root / controller.split(':')[0]}:{controller.split(':')[1]}"
+    out = tmp_path / "net.toml"
+    code, _, err = run_cli(capsys, "expand", "kinematic", "--out", out, "--controller",
+                           controller)
+    assert code == 0, err
+    text = out.read_text()
+    assert text.count(block) >= 3                     # the followers j, k, l
