@@ -214,10 +214,11 @@ def test_a_chattering_window_past_the_end_is_marked_n_a(tmp_path, fmu_paths, sto
     assert len(json.loads((out / "summary.json").read_text())["figures"]) == 6
 
 
-def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
-    out = tmp_path / "p"
+def sigterm_paper(out, *extra):
+    """``(exit code, stderr, the workers' pids)`` of a long ``paper`` into ``out`` sent
+    SIGTERM a second after its workers started their runs."""
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "paper", "--out", str(out),
-                             "--stop", "4000", "--jobs", "2", "--animation", "none"],
+                             "--stop", "4000", "--jobs", "2", "--animation", "none", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
@@ -231,7 +232,13 @@ def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 143, err
+    return proc.returncode, err, kids
+
+
+def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
+    out = tmp_path / "p"
+    code, err, kids = sigterm_paper(out)
+    assert code == 143, err
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1].startswith("formation-cosim: error: paper: stopped by SIGTERM")
     assert not [k for k in kids if os.path.exists(f"/proc/{k}")], "workers left running"
@@ -260,21 +267,8 @@ def test_paper_csvs_are_what_run_records_with_the_zoom_window_whole(tmp_path):
 
 def test_an_interrupted_paper_writes_the_figures_of_what_ran(tmp_path):
     out = tmp_path / "p"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "paper", "--out", str(out),
-                             "--stop", "4000", "--jobs", "2", "--animation", "none",
-                             "--backend", "inprocess"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 120
-        while not list(out.glob("runs/*")) and time.monotonic() < deadline:
-            time.sleep(0.2)
-        time.sleep(1.0)
-        proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 143, err
+    code, err, _ = sigterm_paper(out, "--backend", "inprocess")
+    assert code == 143, err
     s = json.loads((out / "summary.json").read_text())
     assert s["figures"], s["problems"]
     for name in s["figures"]:
