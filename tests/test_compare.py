@@ -59,7 +59,9 @@ def test_compare_runs_a_user_block_beside_the_builtins_in_both_scenarios(capsys,
     from orchestrator.analysis.plots import load_run
     for r in runs.values():
         run = load_run(out / r["folder"])
-        assert len(run.t) == 41 and run.t[-1] == 2.0      # every 10th row, and the last
+        # as run records: every 10th row, every row of the zoom window [1, 1.5] s, the last
+        assert len(run.t) == 41 + 90 and run.t[-1] == 2.0
+        assert np.allclose(np.diff(run.t[(run.t >= 1.0) & (run.t <= 1.5)]), 0.005)
         assert json.loads((out / r["folder"] / "summary.json").read_text())["rows"] == 401
     md = (out / "compare.md").read_text()
     assert "| PFollower |" in md and "## disturbed" in md
