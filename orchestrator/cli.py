@@ -483,7 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "structure) or one FMU",
                        description="Run a network. " + PRESETS_HELP + " Without --out, "
                        "each run gets a new folder results/NAME[-DIGEST][-N]/ (NAME: "
-                       "network and controller; DIGEST: a short hash of the options that "
+                       "network and controller, and each --swap's instance and block; DIGEST: a short hash of the options that "
                        "change the result, --swap, --set, --stop ...; N counts repeats).")
     r.add_argument("network", metavar="NETWORK_OR_PRESET",
                    help="a preset (kinematic, disturbed, disturbed-as-printed, v6, dynamic, "

@@ -172,13 +172,14 @@ def test_default_output_is_small_and_has_the_animations(tmp_path, fmu_paths):
     # 10 s of the paper's 160: what the default records grows with the stop time
     out = tmp_path / "p"
     s = run_paper(out, stop=10.0, t_settle=5.0, quiet=True)
-    runs = sum(f.stat().st_size for f in (out / "runs").rglob("*") if f.is_file())
-    assert runs * 16 < 16e6, runs            # under 16 MB of CSVs at 160 s
+    at_160 = 0.0
     for r in s["runs"]:
         assert r["rows"] == 2001
         cols, rows = read_csv(out / r["csv"])
         # every 10th row, and every row of the zoom window [5, 5.5] s (90 more)
         assert len(rows) == 201 + 90 and rows[-1, 0] == 10.0
+        at_160 += (out / r["csv"]).stat().st_size / len(rows) * (3201 + 90)
+    assert at_160 < 16e6, at_160             # under 16 MB of CSVs at 160 s
     assert s["animations"] == ["animation_kinematic.gif", "animation_disturbed.gif"]
     from PIL import Image
     for name in s["animations"]:
