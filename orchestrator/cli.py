@@ -402,7 +402,8 @@ class Parser(argparse.ArgumentParser):
             options = list(self._option_string_actions)
             command = getattr(args, "command", None)
             for action in self._actions:
-                if isinstance(action, argparse._SubParsersAction) and command in action.choices:
+                if action.dest == "command" and isinstance(action.choices, dict) \
+                        and command in action.choices:
                     options += list(action.choices[command]._option_string_actions)
             hint = next((h for h in (did_you_mean(x.split("=")[0], options)
                                       for x in extras if x.startswith("--")) if h), "")
