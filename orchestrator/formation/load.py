@@ -53,7 +53,7 @@ def load_network(arg: str, controller: Optional[str] = None, *,
     elif path.suffix.lower() in (".ssp", ".ssd") or (path / SSD_NAME).is_file():
         net = load_system(path, step=step)
     elif is_osp(path):
-        net = load_osp(path, stop=stop)
+        net = load_osp(path, stop=stop, step=step)
     elif path.is_dir():
         raise NetworkError(f"{arg}: a folder holding neither {SSD_NAME} (an unpacked SSP) "
                            f"nor {OSP_FILE} (an OSP system structure)")

@@ -91,10 +91,11 @@ def _attribute(el: ET.Element, key: str, where: str) -> str:
     return value
 
 
-def load_osp(path: Path, stop: Optional[float] = None) -> Network:
+def load_osp(path: Path, stop: Optional[float] = None,
+             step: Optional[float] = None) -> Network:
     """The network of the OSP system structure at ``path`` (a file, or a folder
-    holding ``OspSystemStructure.xml``); ``stop`` is the caller's stop time, used when
-    the structure has no ``<EndTime>``."""
+    holding ``OspSystemStructure.xml``); ``stop`` and ``step`` are the caller's, used
+    when the structure has no ``<EndTime>`` or no ``<BaseStepSize>``."""
     from ..fmi.units import FmuCache
     path = Path(path)
     if path.is_dir():
@@ -108,7 +109,7 @@ def load_osp(path: Path, stop: Optional[float] = None) -> Network:
                            "<OspSystemStructure>")
     name = path.parent.resolve().name if path.name == OSP_FILE else path.stem
     net = Network(name=name or "osp")
-    net.experiment = _experiment(root, where, stop)
+    net.experiment = _experiment(root, where, stop, step)
     algorithm = (_child(root, "Algorithm").text or "").strip() \
         if _child(root, "Algorithm") is not None else "fixedStep"
     if algorithm.lower() == "ecco":
@@ -164,10 +165,13 @@ def load_osp(path: Path, stop: Optional[float] = None) -> Network:
     return net
 
 
-def _experiment(root: ET.Element, where: str, stop: Optional[float]) -> Experiment:
+def _experiment(root: ET.Element, where: str, stop: Optional[float],
+                given: Optional[float] = None) -> Experiment:
     start = _number(_child(root, "StartTime"), "StartTime", where) or 0.0
     step = _number(_child(root, "BaseStepSize"), "BaseStepSize", where)
-    if step is None:
+    if step is None and given is not None:
+        step = given                    # the user's --step: nothing to warn about
+    elif step is None:
         step = LIBCOSIM_STEP
         log.warning("%s: no <BaseStepSize>; libcosim's %s s (give another with --step)",
                     where, step)
