@@ -15,6 +15,8 @@ from typing import List, Optional
 
 # Each sub-command imports what it needs inside its function, so that the start-up of
 # every command (and --help) loads neither numpy nor the blocks nor the FMI layer.
+from blocks.names import did_you_mean
+
 from .errors import NetworkError, OrchestratorError, RunInterrupted, SimulationError
 from .formation.load import load_network
 
@@ -101,7 +103,7 @@ def _apply_options(net, args):
         inst, param, value = parse_set(s)
         if inst not in net.blocks:
             raise NetworkError(f"--set {s}: unknown instance {inst!r}; the instances are "
-                               f"{', '.join(net.blocks)}")
+                               f"{', '.join(net.blocks)}{did_you_mean(inst, net.blocks)}")
         net.blocks[inst].parameters[param] = value
     net.check_structure()
     return net
@@ -119,13 +121,14 @@ def _progress(quiet: bool, desc: str = ""):
 
 def cmd_build(args) -> int:
     from blocks import registry
-    from fmus.build import build_block
+    from fmus.build import build_block, work_out
+    out = args.out if args.out is not None else work_out(args.fmi)
     for ref in args.blocks or registry.builtin_names():
         if not registry.is_block_ref(ref):
             raise NetworkError(f"build {ref}: not a block; name a built-in block "
                                f"({', '.join(registry.builtin_names())}), FILE.py:Class or "
                                "package.module:Class")
-        print(build_block(ref, args.out, force=args.force, fmi=args.fmi))
+        print(build_block(ref, out, force=args.force, fmi=args.fmi))
     return 0
 
 
@@ -149,17 +152,21 @@ def cmd_compare(args) -> int:
 def default_out_dir(net, args, root: Path = Path("results")) -> Path:
     """A fresh folder under ``results/`` for a run without ``--out``: the network's name
     in a safe form (it names the controller for the presets, and ``--controller`` is
-    added for files), a short digest of every option that changes the result
+    added for files), each ``--swap``'s instance and block (``-j_ctrl-PdFollower``: the
+    name says the controller that ran), a short digest of every option that changes the result
     (``--swap``, ``--set``, ``--stop``, ``--step``, ``--backend``, ``--stepping``,
     ``--limit`` ...) when one is given, and ``-2``, ``-3`` ... when that folder holds
     an earlier run. The folder is created here, so two runs never share one."""
     import hashlib
     import json
-    from .batch.engine import safe_name
+    from .batch.engine import block_label, safe_name
     name = net.name
     controller = getattr(args, "controller", None)
     if controller and not name.endswith(f"-{controller}"):
         name = f"{name}-{controller}"
+    for text in getattr(args, "swap", None) or []:
+        inst, ref = parse_swap(text)
+        name = f"{name}-{inst}-{block_label(ref)}"
     base = safe_name(name)
     changes = {k: getattr(args, k, None) for k in
                ("swap", "set", "stop", "step", "backend", "stepping", "limit", "on_limit",
@@ -360,7 +367,20 @@ STEPPING_HELP = ("zero-delay: every unit's outputs at t_k in feed-through order,
                  "network's file says (an SSD exported with --stepping, an OSP structure's "
                  "fixedStep algorithm: jacobi), else zero-delay")
 
-FMU_DIR_HELP = "folder of built FMUs (default: build them into fmus/build)"
+FMU_DIR_HELP = ("folder of built FMUs (default: build them into the user's cache, "
+                "~/.cache/formation-cosim/)")
+
+
+def controller_option(p) -> None:
+    """``--controller``, as ``run``, ``expand`` and the other commands of a formation
+    take it (``registry.controller_ref``)."""
+    from blocks import registry
+    p.add_argument("--controller", metavar="CONTROLLER",
+                   help="the followers' controller block: "
+                        f"{', '.join(registry.controller_keys())} (sbsmc: sign "
+                        "switching; afsbsmc: adaptive fuzzy switching, the presets' "
+                        "default) or a block reference (FILE.py:Class, "
+                        "package.module:Class)")
 
 
 def run_choices(p, said: str = "") -> None:
@@ -380,13 +400,38 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, whose refusal of a command, an option or a choice ends in the
+    closest name (``blocks.names``): ``rn`` -> ``run``, ``--stpo`` -> ``--stop``."""
+
+    def _check_value(self, action, value):
+        if action.choices is not None and value not in action.choices:
+            choices = ", ".join(map(repr, action.choices))
+            raise argparse.ArgumentError(action, f"invalid choice: {value!r} (choose from "
+                                         f"{choices}){did_you_mean(value, action.choices)}")
+
+    def parse_args(self, args=None, namespace=None):
+        args, extras = self.parse_known_args(args, namespace)
+        if extras:
+            options = list(self._option_string_actions)
+            command = getattr(args, "command", None)
+            for action in self._actions:
+                if action.dest == "command" and isinstance(action.choices, dict) \
+                        and command in action.choices:
+                    options += list(action.choices[command]._option_string_actions)
+            hint = next((h for h in (did_you_mean(x.split("=")[0], options)
+                                      for x in extras if x.startswith("--")) if h), "")
+            self.error(f"unrecognized arguments: {' '.join(extras)}{hint}")
+        return args
+
+
 def build_parser() -> argparse.ArgumentParser:
     from controllers import paper      # the paper's experiment (about 13 ms, with numpy)
-    ap = argparse.ArgumentParser(prog="formation-cosim", description=__doc__.split("\n\n")[0],
-                                 epilog=PRESETS_HELP + " Results go to results/ under "
-                                 "the current folder unless --out says otherwise; the "
-                                 "documentation is in docs/ (math.md, scenario.md, "
-                                 "networks.md ...).")
+    ap = Parser(prog="formation-cosim", description=__doc__.split("\n\n")[0],
+                epilog=PRESETS_HELP + " Results go to results/ under "
+                "the current folder unless --out says otherwise; the "
+                "documentation is in docs/ (math.md, scenario.md, "
+                "networks.md ...).")
     ap.add_argument("-v", "--verbose", action="store_true", help="log FMU messages and steps")
     ap.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -396,11 +441,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="FILE.py:Class, package.module:Class or a built-in name (default: "
                         "every built-in block)")
     b.add_argument("--out", type=Path, default=None,
-                   help="output folder (default fmus/build; a user block: fmus/build/user/...)")
+                   help="output folder (default: fmus/ of the current folder; in the "
+                        "project's own clone, its git-ignored fmus/build/)")
     b.add_argument("--force", action="store_true", help="rebuild even when unchanged")
     b.add_argument("--fmi", choices=["2", "3"], default="2",
                    help="FMI version of the FMUs: 2 (default, pythonfmu) or 3 (pythonfmu3; "
-                        "default folder fmus/build/fmi3)")
+                        "default folder fmus/fmi3/)")
     b.set_defaults(func=cmd_build)
 
     n = sub.add_parser("new", help="write a commented template of a block to edit")
@@ -437,13 +483,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--stop", "--stop-time", dest="stop", type=float, help="stop time [s]")
         p.add_argument("--step", "--step-size", dest="step", type=float,
                        help="communication step [s]")
-        from blocks import registry
-        p.add_argument("--controller", metavar="CONTROLLER",
-                       help="the followers' controller block: "
-                            f"{', '.join(registry.controller_keys())} (sbsmc: sign "
-                            "switching; afsbsmc: adaptive fuzzy switching, the presets' "
-                            "default) or a block reference (FILE.py:Class, "
-                            "package.module:Class)")
+        controller_option(p)
         p.add_argument("--swap", action="append", metavar="INSTANCE=FMU",
                        help="replace one block, e.g. j_ctrl=Sbsmc (repeatable)")
         p.add_argument("--set", action="append", metavar="INSTANCE.PARAM=VALUE",
@@ -458,7 +498,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "structure) or one FMU",
                        description="Run a network. " + PRESETS_HELP + " Without --out, "
                        "each run gets a new folder results/NAME[-DIGEST][-N]/ (NAME: "
-                       "network and controller; DIGEST: a short hash of the options that "
+                       "network and controller, and each --swap's instance and block; DIGEST: a short hash of the options that "
                        "change the result, --swap, --set, --stop ...; N counts repeats).")
     r.add_argument("network", metavar="NETWORK_OR_PRESET",
                    help="a preset (kinematic, disturbed, disturbed-as-printed, v6, dynamic, "
@@ -609,10 +649,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--out", required=True, metavar="NET.toml|NET.ssp",
                    help="the network file to write: .toml (a network with its blocks and "
                         "wires) or .ssp (an SSP 1.0 archive with the FMUs)")
-    e.add_argument("--controller", choices=["sbsmc", "afsbsmc"],
-                   help="the followers' controller block")
+    controller_option(e)
     e.add_argument("--fmu-dir", type=Path, default=None,
-                   help="folder of built FMUs, for .ssp (default: build them into fmus/build)")
+                   help="for .ssp: " + FMU_DIR_HELP)
     e.add_argument("--force", action="store_true", help="overwrite an existing file")
     e.set_defaults(func=cmd_expand)
 
@@ -656,10 +695,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parallel processes (default and at most: the number of cores, "
                         "and at most 4, one per run)")
     p.add_argument("--record", choices=["figures", "all"], default="figures",
-                   help="what the runs' CSVs keep: figures (default: the columns the "
-                        "figures and the animation use, every 10th row; about 10 MB in "
-                        "all) or all (every output at every step, about 190 MB); the "
-                        "tables are computed from every row either way")
+                   help="what the runs' CSVs keep: figures (default: what run records "
+                        "by default, the columns a reader uses every 10th row and every "
+                        "row of the zoom window from --t-settle; about 14 MB in all) or "
+                        "all (every output at every step, about 190 MB); the tables are "
+                        "computed from every row either way")
     p.add_argument("--animation", choices=["gif", "mp4", "none"], default="gif",
                    help="one animation per scenario, both controllers side by side "
                         "(default gif; mp4 needs ffmpeg)")

@@ -172,12 +172,14 @@ def test_default_output_is_small_and_has_the_animations(tmp_path, fmu_paths):
     # 10 s of the paper's 160: what the default records grows with the stop time
     out = tmp_path / "p"
     s = run_paper(out, stop=10.0, t_settle=5.0, quiet=True)
-    runs = sum(f.stat().st_size for f in (out / "runs").rglob("*") if f.is_file())
-    assert runs * 16 < 12e6, runs            # under 12 MB of CSVs at 160 s
+    at_160 = 0.0
     for r in s["runs"]:
         assert r["rows"] == 2001
         cols, rows = read_csv(out / r["csv"])
-        assert len(rows) == 201 and rows[-1, 0] == 10.0
+        # every 10th row, and every row of the zoom window [5, 5.5] s (90 more)
+        assert len(rows) == 201 + 90 and rows[-1, 0] == 10.0
+        at_160 += (out / r["csv"]).stat().st_size / len(rows) * (3201 + 90)
+    assert at_160 < 16e6, at_160             # under 16 MB of CSVs at 160 s
     assert s["animations"] == ["animation_kinematic.gif", "animation_disturbed.gif"]
     from PIL import Image
     for name in s["animations"]:
@@ -213,10 +215,11 @@ def test_a_chattering_window_past_the_end_is_marked_n_a(tmp_path, fmu_paths, sto
     assert len(json.loads((out / "summary.json").read_text())["figures"]) == 6
 
 
-def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
-    out = tmp_path / "p"
+def sigterm_paper(out, *extra):
+    """``(exit code, stderr, the workers' pids)`` of a long ``paper`` into ``out`` sent
+    SIGTERM a second after its workers started their runs."""
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "paper", "--out", str(out),
-                             "--stop", "4000", "--jobs", "2", "--animation", "none"],
+                             "--stop", "4000", "--jobs", "2", "--animation", "none", *extra],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
@@ -230,7 +233,13 @@ def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 143, err
+    return proc.returncode, err, kids
+
+
+def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
+    out = tmp_path / "p"
+    code, err, kids = sigterm_paper(out)
+    assert code == 143, err
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1].startswith("formation-cosim: error: paper: stopped by SIGTERM")
     assert not [k for k in kids if os.path.exists(f"/proc/{k}")], "workers left running"
@@ -240,3 +249,43 @@ def test_sigterm_stops_the_workers_and_keeps_their_rows(tmp_path, fmu_paths):
     for r in started:
         _, rows = read_csv(out / r["csv"])
         assert len(rows) >= 1
+
+
+# -- issue 26: one recording definition, figures when stopped, one file mode ------------
+def test_paper_csvs_are_what_run_records_with_the_zoom_window_whole(tmp_path):
+    from orchestrator.formation.reader import READER_EVERY, reader_columns
+    s = run_paper(tmp_path / "p", stop=20.6, t_settle=20.0, quiet=True, backend="inprocess",
+                  animation="none")
+    info = json.loads((tmp_path / "p" / s["runs"][0]["folder"] / "formation.json").read_text())
+    for r in s["runs"]:
+        names, rows = read_csv(tmp_path / "p" / r["csv"])
+        assert list(names[1:]) == reader_columns(info, names[1:])
+        assert {f"{f}_ctrl.sigma_star1" for f in info["followers"]} <= set(names)
+        t = rows[:, 0]
+        assert len(t[(t >= 20.0) & (t <= 20.5)]) == 101    # every step of the zoom window
+        assert np.allclose(np.diff(t[t < 19.9]), READER_EVERY * 0.005)
+
+
+def test_an_interrupted_paper_writes_the_figures_of_what_ran(tmp_path):
+    out = tmp_path / "p"
+    code, err, _ = sigterm_paper(out, "--backend", "inprocess")
+    assert code == 143, err
+    s = json.loads((out / "summary.json").read_text())
+    assert s["figures"], s["problems"]
+    for name in s["figures"]:
+        assert (out / name).read_bytes()[:8] == PNG
+    assert any(n.startswith("fig4_") for n in s["figures"])
+    assert not list(out.glob("animation_*"))
+
+
+def test_every_file_paper_writes_has_the_umasks_mode(tmp_path):
+    old = os.umask(0o027)
+    try:
+        run_paper(tmp_path / "p", stop=0.5, t_settle=0.2, quiet=True, backend="inprocess",
+                  animation="none")
+    finally:
+        os.umask(old)
+    modes = {p.relative_to(tmp_path).as_posix(): p.stat().st_mode & 0o777
+             for p in (tmp_path / "p").rglob("*") if p.is_file()}
+    assert "p/summary.json" in modes and "p/runs/kinematic-sbsmc/results.csv" in modes
+    assert set(modes.values()) == {0o640}, modes
