@@ -25,6 +25,9 @@ from thirdparty import compiler
 TMP = tempfile.mkdtemp(prefix="fcosim_tests_")
 os.environ["TMPDIR"] = TMP
 tempfile.tempdir = TMP
+# the FMUs that runs build without --fmu-dir go to the user's cache (fmus/build.py):
+# this session's own, inside its folder, so no test writes into the user's ~/.cache
+os.environ["XDG_CACHE_HOME"] = os.path.join(TMP, "cache")
 _OWNER = os.getpid()
 
 
