@@ -307,3 +307,30 @@ def test_a_run_whose_chattering_window_is_empty_says_so_once(capsys, tmp_path, s
     if empty:
         assert "t_settle = 20.0 s is empty" in said[0] and f"t = {stop} s" in said[0]
     assert time.perf_counter() - t < 60
+
+
+def test_a_step_so_small_that_the_steps_are_not_finite_is_one_line(capsys, tmp_path):
+    """Found by the probe's hypothesis suite: ``step = 1e-320`` made ``span / step``
+    infinite and ``round`` raise OverflowError (a traceback)."""
+    from conftest import run_cli
+    code, _, err = run_cli(capsys, "run", "kinematic", "--backend", "inprocess",
+                           "--step", "1e-320", "--out", tmp_path / "o", "--quiet")
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "step = 1e-320 s is too small" in err
+
+
+@pytest.mark.parametrize("fmt", ["csv", "parquet", "npz"])
+def test_a_file_size_limit_met_while_writing_is_one_line_in_every_format(tmp_path, fmt):
+    """``ulimit -f 200``: Parquet's and NPZ's writers raised OSError out of the
+    recorder (a traceback) where CSV gave one line; now every format gives it."""
+    import resource
+
+    def limit():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200 * 1024, 200 * 1024))
+    r = subprocess.run([sys.executable, "-m", "orchestrator", "run", "kinematic",
+                        "--backend", "inprocess", "--stop", "40", "--record", "all",
+                        "--format", fmt, "--out", str(tmp_path / "o"), "--quiet"],
+                       preexec_fn=limit, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "Traceback" not in r.stderr, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == (
+        "formation-cosim: error: cannot write the results (File too large)")

@@ -135,7 +135,13 @@ class Experiment:
             raise NetworkError(f"experiment: stop = {self.stop!r} s must be after "
                                f"start = {self.start!r} s")
         span = self.stop - self.start
-        n = int(round(span / self.step))
+        ratio = span / self.step
+        if not math.isfinite(ratio):            # a step of 1e-320 s, say
+            raise NetworkError(
+                f"experiment: step = {self.step!r} s is too small for the interval "
+                f"[{self.start!r}, {self.stop!r}] s (the number of steps is not finite); "
+                "choose a larger step")
+        n = int(round(ratio))
         if n < 1 or abs(n * self.step - span) > 1e-9 * max(1.0, abs(span)):
             raise NetworkError(
                 f"experiment: step = {self.step!r} s does not divide the interval "

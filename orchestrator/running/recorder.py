@@ -36,7 +36,7 @@ from ..errors import NetworkError
 from ..files import npz, parquet
 from ..files.csv import CsvStream
 from ..files.folder import RESULT_FILES
-from .store import ColumnSpill, OutputFolder
+from .store import ColumnSpill, OutputError, OutputFolder, write_error
 
 __all__ = ["DiskRecorder", "FORMATS", "RECORDS", "select_columns", "recording", "kept",
            "names_matching", "RESULT_FILES", "check_interval"]
@@ -167,12 +167,17 @@ class DiskRecorder:
 
     def _write(self, rows: np.ndarray) -> None:
         self.kept += len(rows)
-        if self._stream is not None:
-            self._stream.write(rows)
-        elif self._parquet is not None:
-            self._parquet.write(rows)
-        else:
-            self._npz_spill.write(rows)
+        try:
+            if self._stream is not None:
+                self._stream.write(rows)
+            elif self._parquet is not None:
+                self._parquet.write(rows)
+            else:
+                self._npz_spill.write(rows)
+        except OutputError:
+            raise
+        except OSError as exc:          # Parquet's and NPZ's writers: the same line
+            raise write_error(exc) from None
 
     def column(self, name: str) -> np.ndarray:
         """Every row of a metric column (or ``"time"``), read back from the spill."""
@@ -199,6 +204,10 @@ class DiskRecorder:
                 with open(fd, "wb", closefd=True) as fh:
                     npz.write_columns(fh, ["time", *self.chosen], self._npz_spill.column)
             return self.out.commit(self._tmp, self.file.name) if commit else self._tmp
+        except OutputError:
+            raise
+        except OSError as exc:          # a file-size limit met while closing, say
+            raise write_error(exc) from None
         finally:
             self.spill.close()
             if self._npz_spill is not None:

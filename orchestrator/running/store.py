@@ -39,7 +39,7 @@ from ..files import atomic
 
 __all__ = ["OutputFolder", "OutputError", "ColumnSpill", "LOCK_NAME",
            "MAX_ROWS", "BYTES_PER_VALUE", "check_capacity",
-           "remove_stale_temp_dirs", "pid_alive"]
+           "remove_stale_temp_dirs", "pid_alive", "write_error"]
 
 LOCK_NAME = ".formation-cosim.lock"
 #: default bound on the rows of one run (``--max-rows``)
@@ -259,14 +259,20 @@ def _read_lock(lock: Path) -> Optional[dict]:
     return data if isinstance(data, dict) else None
 
 
+def write_error(exc: OSError) -> "OutputError":
+    """The one line of a failed write of the results, whatever the format's writer
+    (the disk full, a file-size limit such as ``ulimit -f``, an I/O error)."""
+    if exc.errno == errno.ENOSPC:
+        return OutputError("the disk is full: the results written so far are kept; "
+                           "free some space and run again")
+    return OutputError(f"cannot write the results ({exc.strerror or exc})")
+
+
 def _write_all(fd: int, data: bytes) -> None:
     try:
         atomic.write_all(fd, data)
     except OSError as exc:
-        if exc.errno == errno.ENOSPC:
-            raise OutputError("the disk is full: the results written so far are kept; "
-                              "free some space and run again") from None
-        raise OutputError(f"cannot write the results ({exc.strerror})") from None
+        raise write_error(exc) from None
 
 
 class ColumnSpill:
