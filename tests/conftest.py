@@ -1,7 +1,8 @@
 """Shared fixtures and helpers: the FMUs built once, the CLI run the way a user runs it
 (no traceback, no temporary folder left behind), wrappers of the units, closed loops,
 and the support that several test files share (plain blocks for the master, the
-declared interfaces' check, native hosts, a user block, hand-made metric columns)."""
+declared interfaces' check, native hosts, a user block, hand-made metric columns, the
+C FMU of every type and its pair, SSDs edited in their archive)."""
 import atexit
 import glob
 import importlib.util
@@ -10,14 +11,17 @@ import shutil
 import sys
 import tempfile
 import textwrap
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from orchestrator.errors import NetworkError
 from orchestrator.formation.roles import Formation
 from orchestrator.networks.network import Network
-from thirdparty import compiler
+from orchestrator.networks.ssp import SSD_NAME, load_ssp
+from thirdparty import compiler, typed_fmu
 
 # A temporary folder of this test session alone (inherited by the runs it starts), so
 # that the leak checks below see only our own folders, not those of other
@@ -126,6 +130,13 @@ def faulty_fmu(tmp_path_factory):
     from fmus.build import build_script
     target = tmp_path_factory.mktemp("faulty") / "Faulty.fmu"
     return build_script(Path(__file__).parent / "fmus" / "faulty.py", target)
+
+
+@pytest.fixture(scope="session")
+def fmu3_paths(tmp_path_factory):
+    """The five FMUs built for FMI 3.0, once per session."""
+    from fmus.build import build_fmus
+    return build_fmus(tmp_path_factory.mktemp("fmi3"), fmi=3)
 
 
 def assert_same_network(back, net, fmu_of=None):
@@ -403,3 +414,83 @@ def one_follower(n, v, dt=0.005):
     cols["time"] = np.arange(n) * dt
     cols["j_ctrl.v"] = v
     return formation, cols
+
+
+# -- the C FMU of every type and its pair (test_third_party_*, test_ssp_*) -----------
+STEP, STOP = 0.1, 3.0
+A_PARAMS = {"gain": 0.5, "offset": 3, "flag": True, "label": "A", "level": "Fast"}
+
+
+@pytest.fixture
+def fmu(tmp_path):
+    """The C FMU of every FMI type (tests/thirdparty.py), compiled for this test."""
+    return typed_fmu(tmp_path / "fmus")
+
+
+def pair(fmu, loop=False) -> Network:
+    """A and B, two instances of the C FMU, wired with every type. A.x (no
+    feed-through) -> B.u_r and B.y_ft -> A.u_r make a loop of units that is no loop of
+    variables; B.x -> A.u_late gives A inputs that feed through and one that does not."""
+    net = Network(name="pair")
+    net.experiment.stop, net.experiment.step = STOP, STEP
+    net.add("A", str(fmu), **A_PARAMS)
+    net.add("B", str(fmu), offset=-1, label="B")
+    for src, dst in [("A.x", "B.u_r"), ("A.count", "B.n_i"), ("A.tick", "B.b_in"),
+                     ("A.s_out", "B.s_in"), ("A.mode_out", "B.mode"),
+                     ("B.y_ft", "A.u_r"), ("B.x", "A.u_late")]:
+        net.connect(src, dst)
+    if loop:
+        net.connections = [c for c in net.connections if c.src != "A.x"]
+        net.connect("A.y_ft", "B.u_r")
+    return net
+
+
+def same_bits(a, b):
+    """Whether ``a`` and ``b`` hold the same doubles bit for bit."""
+    return np.array_equal(np.asarray(a, dtype=np.float64).view(np.int64),
+                          np.asarray(b, dtype=np.float64).view(np.int64))
+
+
+# -- SSDs edited in their archive (test_ssp_import, test_ssp_format) -----------------
+def ssd_edited(good, bad, edit):
+    """The archive ``good`` copied to ``bad`` with ``edit`` applied to its SSD's text."""
+    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "SystemStructure.ssd":
+                data = edit(data.decode()).encode()
+            zout.writestr(info, data)
+    return bad
+
+
+def ssd_replaced(old, new):
+    """An edit replacing the first ``old`` (which must be there) by ``new``."""
+    def edit(text):
+        assert old in text, old
+        return text.replace(old, new, 1)
+    return edit
+
+
+def ssd_first_connection(edit):
+    """``edit`` applied to the SSD's first ``<ssd:Connection .../>`` only."""
+    def whole(text):
+        i = text.index("<ssd:Connection ")
+        conn = text[i:text.index("/>", i) + 2]
+        return text.replace(conn, edit(conn), 1)
+    return whole
+
+
+def ssd_cut(start, end):
+    """An edit cutting the text between ``start`` and ``end`` (both kept)."""
+    def edit(text):
+        return text[:text.index(start) + len(start)] + text[text.index(end):]
+    return edit
+
+
+def assert_refused_whole(good, bad, edit, message):
+    """``good`` with its SSD edited, written to ``bad``, is refused with exactly
+    ``message`` after the SSD's name."""
+    ssd_edited(good, bad, edit)
+    with pytest.raises(NetworkError) as e:
+        load_ssp(bad)
+    assert str(e.value) == f"{bad}!{SSD_NAME}{message}"

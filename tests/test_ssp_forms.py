@@ -112,11 +112,11 @@ def test_libcosim_runs_our_unpacked_folder_equal_to_our_jacobi_stepping(ref, tmp
 
 # -- what we write, run by the others (cases 5, 6, 7) ----------------------------------
 def typed_pair_for_the_peers(tmp_path):
-    """The third-party pair of every type (test_third_party.pair), less what the peers
+    """The third-party pair of every type (conftest.pair), less what the peers
     cannot run at all: its String wire (fmpy 0.3.32 gets and sets no String) and its
     Enumeration wire and parameter (libcosim has no Enumeration variables: "No such
     variable: B:mode")."""
-    from test_third_party import pair
+    from conftest import pair
     from thirdparty import typed_fmu
     net = pair(typed_fmu(tmp_path / "fmus"))
     net.connections = [c for c in net.connections if c.src not in ("A.s_out", "A.mode_out")]
