@@ -12,6 +12,7 @@ from orchestrator.running.master import simulate
 from orchestrator.running.peers import run_fmpy_ssp, run_in_child
 from orchestrator.networks.ssp import NS, export_ssp, fmpy_parameter_set, load_ssp
 from orchestrator.formation.roles import formation_of
+from conftest import ssd_replaced as sub
 
 STOP = 2.0
 
@@ -149,13 +150,6 @@ def rewrite(src, dst, edit=None, extra=(), drop=()):
             else:
                 zout.writestr(name, data)
     return dst
-
-
-def sub(old, new):
-    def edit(text):
-        assert old in text, old
-        return text.replace(old, new, 1)
-    return edit
 
 
 def _link(name):
