@@ -49,13 +49,18 @@ def test_the_schedule_of_a_leader_loop_line_by_line():
     assert p.outputs["i"] == ["x", "y", "theta"]
 
 
-def test_describe_of_a_long_chain_and_of_no_chain():
+def link_chain(n):
+    """``n`` instant links, each one's x into the next one's x_s."""
     net = Network(name="chain")
-    for k in range(14):
+    for k in range(n):
         net.add(f"l{k}", "InstantLink")
         if k:
             net.connect(f"l{k - 1}.x", f"l{k}.x_s")
-    p = planned(net)
+    return net
+
+
+def test_describe_of_a_long_chain_and_of_no_chain():
+    p = planned(link_chain(14))
     assert p.describe() == ("l1 -> l2 -> l3 -> l4 -> l5 -> ... (3 more) -> l9 -> l10 -> l11 "
                             "-> l12 -> l13")
     assert len(p.phases) == 14
@@ -176,12 +181,7 @@ def test_a_unit_wired_to_itself_is_a_loop():
 
 
 def test_a_chain_of_twelve_is_shown_whole():
-    net = Network(name="chain")
-    for k in range(13):
-        net.add(f"l{k}", "InstantLink")
-        if k:
-            net.connect(f"l{k - 1}.x", f"l{k}.x_s")
-    assert planned(net).describe() == " -> ".join(f"l{k}" for k in range(1, 13))
+    assert planned(link_chain(13)).describe() == " -> ".join(f"l{k}" for k in range(1, 13))
 
 
 def test_a_parameter_of_the_wrong_type_is_refused_naming_the_block():
