@@ -216,7 +216,7 @@ def test_build_without_out_writes_into_fmus_of_the_current_folder(capsys, tmp_pa
     import fmus.build
     work = tmp_path / "work"
     work.mkdir()
-    f = write(tmp_path, GOOD)
+    f = write_block(tmp_path, GOOD)
     monkeypatch.chdir(work)
     before = set((ROOT / "fmus").rglob("*.fmu"))
     code, out, _ = run_cli(capsys, "build", f"{f}:Blk")

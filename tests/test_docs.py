@@ -46,7 +46,9 @@ ROOT = Path(__file__).resolve().parents[1]
 STOP = os.environ.get("FORMATION_COSIM_DOCTEST_STOP", "2")
 PAGES = [p for p in [ROOT / "README.md", ROOT / "CONTRIBUTING.md",
                      *sorted((ROOT / "docs").glob("*.md"))] if p.is_file()]
-LINKED = ["benchmarks", "blocks", "controllers", "docs", "examples", "fmus",
+# (not fmus/: a page's `build` writes into ./fmus/ of its folder, as a user's would,
+# and never into the repository's fmus/build through a link)
+LINKED = ["benchmarks", "blocks", "controllers", "docs", "examples",
           "orchestrator", "plant", "tests", "tools", "pyproject.toml"]
 SHORTENED = {"run", "paper", "compare", "study"}
 #: the chattering window of the shortened jobs that refuse an empty one (20 s by default)

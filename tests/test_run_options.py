@@ -104,5 +104,8 @@ def test_the_options_reach_the_units_and_their_interfaces(blocks, monkeypatch, t
     master_mod.Master(net, RunOptions(backend="inprocess", fmu_dir=tmp_path / "fmus",
                                       isolate=True)).run()
     assert seen["itfs"] == (tmp_path / "fmus", "inprocess")
-    assert seen["make"] == [dict(backend="inprocess", fmu_dir=tmp_path / "fmus",
-                                 base=tmp_path, isolate=True)] * 2
+    # (the isolated unit's waits also get the step limit and the master's stop request)
+    assert [{k: v for k, v in m.items() if k != "interrupted"} for m in seen["make"]] == [
+        dict(backend="inprocess", fmu_dir=tmp_path / "fmus", base=tmp_path, isolate=True,
+             step_timeout=None)] * 2
+    assert all(callable(m["interrupted"]) for m in seen["make"])

@@ -68,8 +68,11 @@ def test_a_run_that_kills_its_worker_is_a_crashed_row_and_the_study_goes_on(tmp_
         '[blocks.j_ctrl]\nfmu = "crash.py:Crasher"\n')
     argv = ["kin_crash.toml", "--stop", "1", "--grid", "j_ctrl.kp=1,2,9,3,4", "--workers",
             "2", "--backend", "inprocess", "--out", "out", "--no-plots"]
-    # one retry instead of Dask's three: the same path, fewer worker restarts
-    env = {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1"}
+    # one retry instead of Dask's three: the same path, fewer worker restarts; and no
+    # second task queued on a worker (Dask's saturation 1.1 sends a one-thread worker
+    # two), so that no other run is on the worker when it dies and is counted with it
+    env = {"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "1",
+           "DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0"}
     p = study(*argv, cwd=tmp_path, env=env)
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr[-3000:]
     assert "5 runs (0 from the table, 5 run now, 1 failed)" in p.stdout

@@ -65,7 +65,8 @@ from controllers.link import CHANNELS
 from plant.dynamic import ROBOT_CLASSES, TURTLEBOT3_BURGER
 
 from ..errors import NetworkError, OutputExistsError
-from ..networks.network import Connection, Experiment, Network, number, read_toml, save_toml
+from ..networks.network import (INSTANCE_NAME, Connection, Experiment, Network, number,
+                                read_toml, save_toml)
 from ..networks.ssp import export_ssp
 from .builder import (CONTROLLERS, FormationSpec, Robot, build_network, check_tree,
                       ctrl_name, paper_experiment)
@@ -204,6 +205,9 @@ class _Parsed:
             raise NetworkError(f"{where}: each [[robots]] table needs name = \"NAME\"")
         name = r["name"]
         where = f"{self.where}: robot {name!r}"
+        if not INSTANCE_NAME.fullmatch(name):
+            raise NetworkError(f"{where}: a robot's name names its blocks; use letters, "
+                               "digits and _ only, not starting with a digit")
         extra = sorted(set(r) - _ROBOT)
         if extra:
             raise NetworkError(f"{where}: unknown key {extra[0]!r}; a robot takes "

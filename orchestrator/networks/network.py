@@ -45,7 +45,8 @@ __all__ = ["BlockSpec", "Connection", "Experiment", "Network", "Annotation",
            "register_annotation", "annotation_kind", "annotation_names", "load_toml",
            "read_toml", "save_toml", "split_ref", "number"]
 
-_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+#: an instance name: what a block, a robot and an SSP component may be called
+INSTANCE_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 
 def split_ref(ref: str, where: str) -> Tuple[str, str]:
@@ -54,7 +55,7 @@ def split_ref(ref: str, where: str) -> Tuple[str, str]:
         raise NetworkError(f"{where}: {ref!r} is not of the form INSTANCE.VARIABLE "
                            "(for example \"i_ctrl.v\")")
     inst, var = ref.split(".", 1)
-    if not _NAME.fullmatch(inst) or not var:
+    if not INSTANCE_NAME.fullmatch(inst) or not var:
         raise NetworkError(f"{where}: {ref!r} is not of the form INSTANCE.VARIABLE")
     return inst, var
 
@@ -272,7 +273,7 @@ class Network:
         return given or getattr(self, key) or default
 
     def add(self, name: str, fmu: str, **parameters) -> BlockSpec:
-        if not isinstance(name, str) or not _NAME.fullmatch(name):
+        if not isinstance(name, str) or not INSTANCE_NAME.fullmatch(name):
             raise NetworkError(f"block name {name!r}: use letters, digits and _ only")
         if name in self.blocks:
             raise NetworkError(f"duplicate block name {name!r}; every instance needs "
