@@ -56,17 +56,12 @@ def pytest_unconfigure(config):
     (glibc's "corrupted double-linked list" abort, which would turn a green run into
     exit 134). Everything is reported by now; the session's folder is removed first.
     Not in an xdist worker, whose end its controller waits for."""
-    from orchestrator.exit import native_code_loaded
+    from orchestrator.exit import end, native_code_loaded
     if (hasattr(config, "workerinput") or os.getpid() != _OWNER
             or not native_code_loaded() or "code" not in _STATUS):
         return
     _remove_session_tmp()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except Exception:  # noqa: BLE001 - a closed pipe: nothing more can be said
-            pass
-    os._exit(_STATUS["code"])
+    end(_STATUS["code"], native=True)
 
 
 # The test tiers (CONTRIBUTING.md): `pytest -m "not slow"` while editing, the whole
