@@ -282,6 +282,45 @@ def wrap_units(monkeypatch, change):
     monkeypatch.setattr(master_mod, "make_unit", make)
 
 
+def failing(unit, call, status, when):
+    """``unit``'s ``call`` (get, set, step) returns ``status`` from ``when`` s on (get
+    and set: an in-process unit, by its block's clock; step: any unit)."""
+    block = getattr(unit, "block", None)
+    if call == "get":
+        reader = unit.reader
+
+        def read(*x):
+            get, buf = reader(*x)
+
+            def get_():
+                done = get()
+                return status if block.now >= when - 1e-12 else done
+            return get_, buf
+        unit.reader = read
+    elif call == "set":
+        pusher = unit.pusher
+
+        def push(*x):
+            set_ = pusher(*x)
+
+            def set__():
+                done = set_()
+                return status if block.u >= when - 1e-12 else done
+            return set__
+        unit.pusher = push
+    else:
+        stepper = unit.stepper
+
+        def steps():
+            step = stepper()
+
+            def step_(t, h, flag):
+                done = step(t, h, flag)
+                return status if t >= when - 1e-12 else done
+            return step_
+        unit.stepper = steps
+
+
 def warn_on_every_call(unit):
     """``unit``'s calls do their work, then return fmi2Warning (1)."""
     def warning(fn):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from fmpy import simulate_fmu
 
-from conftest import run_cli, wrap_units
+from conftest import failing, run_cli, wrap_units
 from orchestrator.files.csv import read_csv
 from orchestrator.networks.network import Network, save_toml
 from reference_fmus import reference_fmu
@@ -62,18 +62,7 @@ def test_a_pythonfmu_step_that_returns_false_ends_the_run_as_fmpy_ends_it(
 
 def with_step_status(monkeypatch, status, from_t):
     """Every unit's real step, then ``status`` from ``from_t`` on."""
-    def change(unit):
-        stepper = unit.stepper
-
-        def make():
-            step = stepper()
-
-            def call(t, h, flag):
-                real = step(t, h, flag)
-                return status if t >= from_t - 1e-9 else real
-            return call
-        unit.stepper = make
-    wrap_units(monkeypatch, change)
+    wrap_units(monkeypatch, lambda unit: failing(unit, "step", status, from_t))
 
 
 @pytest.mark.parametrize("status, line", [

@@ -9,46 +9,7 @@ import pytest
 from orchestrator.errors import SimulationError
 from orchestrator.running.master import simulate
 
-from conftest import clock_net, loop_net, warn_on_every_call, wrap_units
-
-
-def failing(unit, call, status, when):
-    """``unit``'s ``call`` (get, set, step) returns ``status`` from ``when`` s on."""
-    block = unit.block
-    if call == "get":
-        reader = unit.reader
-
-        def read(*x):
-            get, buf = reader(*x)
-
-            def get_():
-                done = get()
-                return status if block.now >= when - 1e-12 else done
-            return get_, buf
-        unit.reader = read
-    elif call == "set":
-        pusher = unit.pusher
-
-        def push(*x):
-            set_ = pusher(*x)
-
-            def set__():
-                done = set_()
-                return status if block.u >= when - 1e-12 else done
-            return set__
-        unit.pusher = push
-    else:
-        stepper = unit.stepper
-
-        def steps():
-            step = stepper()
-
-            def step_(t, h, flag):
-                done = step(t, h, flag)
-                return status if t >= when - 1e-12 else done
-            return step_
-        unit.stepper = steps
-
+from conftest import clock_net, failing, loop_net, warn_on_every_call, wrap_units
 
 
 def test_a_warning_status_is_no_failure(blocks, monkeypatch):
