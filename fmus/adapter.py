@@ -58,6 +58,10 @@ _SHOWN = reprlib.Repr()
 _SHOWN.maxstring, _SHOWN.maxother, _SHOWN.maxtuple, _SHOWN.maxlist = 40, 40, 3, 3
 
 
+#: the types of a tuple of outputs that need no closer look
+_FLOATS = {float}
+
+
 def output_problem(block_class: type, values) -> Optional[str]:
     """What is wrong with ``values``, returned by an instance of ``block_class``'s
     ``outputs()``: not one number per declared output, in ``OUTPUTS`` order (``"returned
@@ -122,8 +126,10 @@ class BlockAdapter:
         values or one that is not a number raises ``BlockError`` naming the instance,
         the output, what was returned and what was expected."""
         out = self.block.outputs()
+        # the types in one C-level pass (a generator over the values cost the hot get
+        # about half as much again); anything but a tuple of floats is looked at closely
         if (type(out) is not tuple or len(out) != self.n_outputs
-                or not all(type(v) is float for v in out)):
+                or {*map(type, out)} != _FLOATS):
             problem = output_problem(self.block_class, out)
             if problem:
                 raise BlockError(f"{self.instance_name}: outputs() {problem}")
